@@ -1,0 +1,1 @@
+"""ttdp.systems."""

@@ -1,0 +1,382 @@
+"""Grids: axes of nodes (continuous, periodic continuous, discrete) and point <-> index maps.
+
+A function on a grid is a tensor whose entry ``i`` is the function at the node values
+``grid.values(i)``. Continuous axes are interpolated linearly between neighbouring nodes
+(periodic axes wrap from the last node to the first); discrete axes are looked up exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import torch
+
+__all__ = ["Axis", "Grid", "OutOfRange"]
+
+OutOfRange = Literal["clamp", "raise"]
+_DEFAULT_DTYPE = torch.float64
+
+
+def _finite_floats(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"axis '{name}': nodes must be real numbers, got {values!r}") from None
+    if any(not math.isfinite(v) for v in out):
+        raise ValueError(f"axis '{name}': nodes must be finite, got {values!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis.
+
+    Attributes:
+        nodes: node values, strictly increasing for continuous axes; for discrete axes the
+            choices in index order (any distinct values).
+        kind: ``"continuous"`` (interpolated) or ``"discrete"`` (exact lookup).
+        period: for a periodic continuous axis, the period (nodes lie in
+            ``[nodes[0], nodes[0] + period)`` and interpolation wraps from the last node to the
+            first); ``None`` otherwise.
+        name: label used in error messages and reports.
+    """
+
+    nodes: tuple[float, ...]
+    kind: Literal["continuous", "discrete"] = "continuous"
+    period: float | None = None
+    name: str = ""
+    _cache: dict = field(default_factory=dict, compare=False, repr=False, hash=False)
+
+    def __post_init__(self) -> None:
+        name = self.name or "?"
+        object.__setattr__(self, "nodes", _finite_floats(name, self.nodes))
+        nodes = self.nodes
+        if self.kind not in ("continuous", "discrete"):
+            raise ValueError(f"axis '{name}': kind must be 'continuous' or 'discrete', got {self.kind!r}")
+        if self.kind == "discrete":
+            if len(nodes) == 0:
+                raise ValueError(f"axis '{name}': a discrete axis needs at least one value")
+            if len(set(nodes)) != len(nodes):
+                raise ValueError(f"axis '{name}': discrete values must be distinct, got {nodes}")
+            if self.period is not None:
+                raise ValueError(f"axis '{name}': a discrete axis cannot be periodic")
+            return
+        if len(nodes) < 2:
+            raise ValueError(f"axis '{name}': a continuous axis needs n >= 2 nodes, got {len(nodes)}")
+        if any(b <= a for a, b in zip(nodes, nodes[1:])):
+            raise ValueError(
+                f"axis '{name}': nodes must be strictly increasing (sorted, no duplicates)"
+            )
+        if self.period is not None:
+            p = float(self.period)
+            if not math.isfinite(p) or p <= nodes[-1] - nodes[0]:
+                raise ValueError(
+                    f"axis '{name}': period must be finite and > nodes[-1] - nodes[0] "
+                    f"= {nodes[-1] - nodes[0]}, got {self.period!r}"
+                )
+            object.__setattr__(self, "period", p)
+
+    # ----- constructors -------------------------------------------------------------------
+    @classmethod
+    def uniform(
+        cls, lo: float, hi: float, n: int, *, name: str = "", periodic: bool = False
+    ) -> Axis:
+        """``n`` equally spaced nodes on ``[lo, hi]``; if ``periodic``, on ``[lo, hi)`` with
+        period ``hi - lo`` (e.g. an angle on ``[-pi, pi)``)."""
+        label = name or "?"
+        for v, what in ((lo, "lo"), (hi, "hi")):
+            if not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+                raise ValueError(f"axis '{label}': {what} must be a finite number, got {v!r}")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise ValueError(f"axis '{label}': a continuous axis needs n >= 2 nodes, got {n!r}")
+        if not hi > lo:
+            raise ValueError(f"axis '{label}': need lo < hi, got lo={lo}, hi={hi}")
+        lo, hi = float(lo), float(hi)
+        if periodic:
+            h = (hi - lo) / n
+            return cls(tuple(lo + k * h for k in range(n)), "continuous", hi - lo, name)
+        h = (hi - lo) / (n - 1)
+        nodes = tuple(lo + k * h for k in range(n - 1)) + (hi,)
+        return cls(nodes, "continuous", None, name)
+
+    @classmethod
+    def from_nodes(
+        cls, nodes: Sequence[float], *, name: str = "", period: float | None = None
+    ) -> Axis:
+        """A continuous axis with explicit strictly increasing nodes (optionally periodic)."""
+        return cls(tuple(nodes), "continuous", period, name)
+
+    @classmethod
+    def discrete(cls, values: Sequence[float], *, name: str = "") -> Axis:
+        """A discrete axis whose index ``i`` stands for ``values[i]`` (no interpolation)."""
+        return cls(tuple(values), "discrete", None, name)
+
+    # ----- properties ---------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of nodes."""
+        return len(self.nodes)
+
+    @property
+    def is_discrete(self) -> bool:
+        return self.kind == "discrete"
+
+    @property
+    def periodic(self) -> bool:
+        return self.period is not None
+
+    @property
+    def lo(self) -> float:
+        return min(self.nodes) if self.is_discrete else self.nodes[0]
+
+    @property
+    def hi(self) -> float:
+        """Upper end of the axis (``lo + period`` for a periodic axis)."""
+        if self.is_discrete:
+            return max(self.nodes)
+        return self.nodes[0] + self.period if self.periodic else self.nodes[-1]
+
+    @property
+    def is_uniform(self) -> bool:
+        """True if continuous nodes are equally spaced (and, if periodic, the wrap gap too)."""
+        if "uniform" not in self._cache:
+            ok = False
+            if not self.is_discrete:
+                gaps = [b - a for a, b in zip(self.nodes, self.nodes[1:])]
+                if self.periodic:
+                    gaps.append(self.nodes[0] + self.period - self.nodes[-1])
+                h = (self.hi - self.lo) / len(gaps)
+                ok = all(abs(g - h) <= 1e-9 * max(1.0, abs(h)) for g in gaps)
+            self._cache["uniform"] = ok
+        return self._cache["uniform"]
+
+    def node_tensor(
+        self, *, device: torch.device | str | None = None, dtype: torch.dtype | None = None
+    ) -> torch.Tensor:
+        """Node values as a ``(n,)`` tensor (cached per device and dtype)."""
+        dtype = dtype or _DEFAULT_DTYPE
+        key = ("nodes", str(torch.device(device) if device is not None else "cpu"), dtype)
+        t = self._cache.get(key)
+        if t is None:
+            t = torch.tensor(self.nodes, dtype=torch.float64, device=device).to(dtype)
+            self._cache[key] = t
+        return t
+
+    # ----- maps ---------------------------------------------------------------------------
+    def values(self, idx: torch.Tensor, *, dtype: torch.dtype | None = None) -> torch.Tensor:
+        """Node values at integer indices ``idx`` (any shape, long) -> same shape, float."""
+        return self.node_tensor(device=idx.device, dtype=dtype)[idx]
+
+    def nearest_index(self, x: torch.Tensor, out_of_range: OutOfRange = "clamp") -> torch.Tensor:
+        """Index of the nearest node for values ``x`` (any shape, float) -> long, same shape.
+
+        For a discrete axis with ``out_of_range="raise"``, a value that is not one of the choices
+        (within 1e-6 relative) raises ``ValueError``.
+        """
+        if not self.is_discrete:
+            i0, i1, w = self.locate(x, out_of_range)
+            return torch.where(w > 0.5, i1, i0)
+        nodes = self.node_tensor(device=x.device, dtype=x.dtype)
+        dist = (x.unsqueeze(-1) - nodes).abs()
+        d, idx = dist.min(dim=-1)
+        if out_of_range == "raise":
+            tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
+            bad = d > tol
+            if bool(bad.any()):
+                v = x[bad].flatten()[0].item()
+                raise ValueError(
+                    f"axis '{self.name or '?'}': value {v} is not one of the discrete choices "
+                    f"{self.nodes}"
+                )
+        return idx
+
+    def locate(
+        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp"
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Neighbour indices and weight for linear interpolation at values ``x``.
+
+        Args:
+            x: values, any shape, float.
+            out_of_range: ``"clamp"`` projects values outside ``[lo, hi]`` onto the nearest end
+                (constant extrapolation); ``"raise"`` raises ``ValueError`` naming the axis.
+                Periodic axes wrap and are never out of range.
+
+        Returns:
+            ``(i0, i1, w)``: long, long, float (dtype of ``x``), each the shape of ``x``, with
+            ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the nearest choice with
+            ``i1 = i0`` and ``w = 0``.
+        """
+        if self.is_discrete:
+            idx = self.nearest_index(x, out_of_range)
+            return idx, idx, torch.zeros_like(x)
+        n = self.n
+        lo = self.nodes[0]
+        if self.periodic:
+            if self.is_uniform:
+                h = self.period / n
+                u = torch.remainder((x - lo) / h, n)
+                i0 = torch.floor(u).long().clamp_(0, n - 1)
+                w = (u - i0.to(u.dtype)).clamp_(0.0, 1.0)
+            else:
+                xr = lo + torch.remainder(x - lo, self.period)
+                nodes = self.node_tensor(device=x.device, dtype=x.dtype)
+                i0 = (torch.searchsorted(nodes, xr.contiguous(), right=True) - 1).clamp_(0, n - 1)
+                left = nodes[i0]
+                nxt = torch.where(i0 == n - 1, nodes[0] + self.period, nodes[(i0 + 1) % n])
+                w = ((xr - left) / (nxt - left)).clamp_(0.0, 1.0)
+            return i0, (i0 + 1) % n, w
+        hi = self.nodes[-1]
+        if out_of_range == "raise":
+            span = hi - lo
+            bad = (x < lo - 1e-12 * span) | (x > hi + 1e-12 * span) | torch.isnan(x)
+            if bool(bad.any()):
+                v = x[bad].flatten()[0].item()
+                raise ValueError(
+                    f"axis '{self.name or '?'}': value {v} is outside the grid range [{lo}, {hi}]"
+                )
+        elif out_of_range != "clamp":
+            raise ValueError(
+                f"argument 'out_of_range': expected 'clamp' or 'raise', got {out_of_range!r}"
+            )
+        xc = x.clamp(lo, hi)
+        if self.is_uniform:
+            h = (hi - lo) / (n - 1)
+            u = (xc - lo) / h
+            i0 = torch.floor(u).long().clamp_(0, n - 2)
+            w = (u - i0.to(u.dtype)).clamp_(0.0, 1.0)
+        else:
+            nodes = self.node_tensor(device=x.device, dtype=x.dtype)
+            i0 = (torch.searchsorted(nodes, xc.contiguous(), right=True) - 1).clamp_(0, n - 2)
+            left, right = nodes[i0], nodes[i0 + 1]
+            w = ((xc - left) / (right - left)).clamp_(0.0, 1.0)
+        return i0, i0 + 1, w
+
+    # ----- serialization ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {"nodes": list(self.nodes), "kind": self.kind, "period": self.period, "name": self.name}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Axis:
+        return cls(tuple(d["nodes"]), d["kind"], d.get("period"), d.get("name", ""))
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A tensor-product grid: one :class:`Axis` per tensor dimension, in TT order."""
+
+    axes: tuple[Axis, ...]
+
+    def __post_init__(self) -> None:
+        axes = tuple(self.axes)
+        if len(axes) == 0:
+            raise ValueError("argument 'axes': a grid needs at least one axis")
+        for k, a in enumerate(axes):
+            if not isinstance(a, Axis):
+                raise TypeError(f"argument 'axes': entry {k} is {type(a).__name__}, expected Axis")
+        object.__setattr__(self, "axes", axes)
+
+    @classmethod
+    def of(cls, *axes: Axis) -> Grid:
+        """``Grid.of(ax0, ax1, ...)``."""
+        return cls(tuple(axes))
+
+    @property
+    def d(self) -> int:
+        return len(self.axes)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.n for a in self.axes)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.axes)
+
+    @property
+    def discrete_mask(self) -> tuple[bool, ...]:
+        return tuple(a.is_discrete for a in self.axes)
+
+    def __len__(self) -> int:
+        return len(self.axes)
+
+    def __getitem__(self, k: int | slice) -> Axis | Grid:
+        if isinstance(k, slice):
+            return Grid(self.axes[k])
+        return self.axes[k]
+
+    def __add__(self, other: Grid) -> Grid:
+        """Concatenate two grids (e.g. state grid + action grid)."""
+        if not isinstance(other, Grid):
+            return NotImplemented
+        return Grid(self.axes + other.axes)
+
+    def _check_width(self, name: str, x: torch.Tensor) -> None:
+        if not isinstance(x, torch.Tensor) or x.ndim != 2 or x.shape[1] != self.d:
+            got = tuple(x.shape) if isinstance(x, torch.Tensor) else type(x).__name__
+            raise ValueError(f"argument '{name}': expected shape (N, {self.d}), got {got}")
+
+    def values(self, indices: torch.Tensor, *, dtype: torch.dtype | None = None) -> torch.Tensor:
+        """Grid points at integer multi-indices.
+
+        Args:
+            indices: ``(N, d)`` long.
+            dtype: float dtype of the result (float64 default).
+
+        Returns:
+            ``(N, d)`` float tensor on ``indices.device``.
+        """
+        self._check_width("indices", indices)
+        if indices.numel() and (bool((indices < 0).any()) or bool((indices >= torch.tensor(self.shape, device=indices.device)).any())):
+            raise ValueError(f"argument 'indices': entries must lie in [0, n_k) for shape {self.shape}")
+        cols = [a.values(indices[:, k], dtype=dtype) for k, a in enumerate(self.axes)]
+        return torch.stack(cols, dim=1) if cols else indices.to(dtype or _DEFAULT_DTYPE)
+
+    def locate(
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Interpolation neighbours for points.
+
+        Args:
+            points: ``(N, d)`` float (discrete axes carry their values).
+            out_of_range: ``"clamp"`` or ``"raise"`` (see :meth:`Axis.locate`).
+
+        Returns:
+            ``(i0, i1, w)`` each ``(N, d)``: long, long, float (dtype of ``points``).
+        """
+        self._check_width("points", points)
+        if not points.is_floating_point():
+            raise TypeError(f"argument 'points': expected a floating tensor, got {points.dtype}")
+        if bool(torch.isnan(points).any()):
+            bad = torch.isnan(points).nonzero()[0].tolist()
+            raise ValueError(f"argument 'points': NaN at row {bad[0]}, axis {bad[1]}")
+        out = [a.locate(points[:, k], out_of_range) for k, a in enumerate(self.axes)]
+        return (
+            torch.stack([o[0] for o in out], 1),
+            torch.stack([o[1] for o in out], 1),
+            torch.stack([o[2] for o in out], 1),
+        )
+
+    def nearest_indices(self, points: torch.Tensor, out_of_range: OutOfRange = "clamp") -> torch.Tensor:
+        """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes."""
+        self._check_width("points", points)
+        return torch.stack(
+            [a.nearest_index(points[:, k], out_of_range) for k, a in enumerate(self.axes)], 1
+        )
+
+    def random_indices(
+        self, n: int, generator: torch.Generator | None = None, *, device: torch.device | str | None = None
+    ) -> torch.Tensor:
+        """``n`` uniformly random multi-indices, ``(n, d)`` long (on the generator's device)."""
+        dev = generator.device if generator is not None else device
+        cols = [torch.randint(0, a.n, (n,), generator=generator, device=dev) for a in self.axes]
+        return torch.stack(cols, 1)
+
+    def to_dict(self) -> dict:
+        return {"axes": [a.to_dict() for a in self.axes]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Grid:
+        return cls(tuple(Axis.from_dict(a) for a in d["axes"]))
