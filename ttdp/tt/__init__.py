@@ -3,8 +3,12 @@
 Imports only torch; knows nothing of control.
 """
 
+from .create import const, from_dense, ones, rand, zeros
 from .evaluate import DEFAULT_MAX_BATCH, eval_indices, eval_points, point_slices
 from .grid import Axis, Grid, OutOfRange
+from .io import TTFileError, from_state, load, load_metadata, save, to_state
+from .ops import add, dot, full, hadamard, mean, norm, scale, sum
+from .round import orthogonalize, round
 from .tensor import TT
 
 __all__ = [
@@ -16,4 +20,25 @@ __all__ = [
     "eval_indices",
     "eval_points",
     "point_slices",
+    "zeros",
+    "ones",
+    "const",
+    "rand",
+    "from_dense",
+    "add",
+    "scale",
+    "hadamard",
+    "dot",
+    "norm",
+    "sum",
+    "mean",
+    "full",
+    "orthogonalize",
+    "round",
+    "save",
+    "load",
+    "load_metadata",
+    "to_state",
+    "from_state",
+    "TTFileError",
 ]

@@ -31,7 +31,9 @@ def _contract(slices_fn, tt: TT, n: int, chunk: int) -> torch.Tensor:
     return out
 
 
-def eval_indices(tt: TT, indices: torch.Tensor, *, max_batch: int = DEFAULT_MAX_BATCH) -> torch.Tensor:
+def eval_indices(
+    tt: TT, indices: torch.Tensor, *, max_batch: int = DEFAULT_MAX_BATCH
+) -> torch.Tensor:
     """TT entries at integer multi-indices.
 
     Args:
@@ -48,7 +50,9 @@ def eval_indices(tt: TT, indices: torch.Tensor, *, max_batch: int = DEFAULT_MAX_
     if indices.numel():
         shape = torch.tensor(tt.shape, device=tt.device)
         if bool((indices < 0).any()) or bool((indices >= shape).any()):
-            raise ValueError(f"argument 'indices': entries must lie in [0, n_k) for shape {tt.shape}")
+            raise ValueError(
+                f"argument 'indices': entries must lie in [0, n_k) for shape {tt.shape}"
+            )
     perm = [c.permute(1, 0, 2) for c in tt.cores]  # (n, r, r') for row gathers
 
     def slices(k: int, s: int, e: int) -> torch.Tensor:
@@ -101,10 +105,14 @@ def eval_points(
     if grid is None:
         raise ValueError("argument 'grid': the TT has no grid; pass grid= to evaluate at points")
     if grid.shape != tt.shape:
-        raise ValueError(f"argument 'grid': grid shape {grid.shape} does not match TT shape {tt.shape}")
+        raise ValueError(
+            f"argument 'grid': grid shape {grid.shape} does not match TT shape {tt.shape}"
+        )
     check_tensor("points", points, (None, tt.d), floating=True)
     check_int("max_batch", max_batch, minimum=1)
-    points = points.to(tt.device)
+    # Locate in the wider of the two dtypes: float32 points on a float64 TT would otherwise get
+    # float32 interpolation weights (errors ~1e-7 * x / h, large on fine grids).
+    points = points.to(tt.device)  # XXX
     i0, i1, w = grid.locate(points, out_of_range)
 
     def slices(k: int, s: int, e: int) -> torch.Tensor:

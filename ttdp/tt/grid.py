@@ -20,6 +20,13 @@ OutOfRange = Literal["clamp", "raise"]
 _DEFAULT_DTYPE = torch.float64
 
 
+def _check_mode(out_of_range: object) -> None:
+    if out_of_range not in ("clamp", "raise"):
+        raise ValueError(
+            f"argument 'out_of_range': expected 'clamp' or 'raise', got {out_of_range!r}"
+        )
+
+
 def _finite_floats(name: str, values: Sequence[float]) -> tuple[float, ...]:
     try:
         out = tuple(float(v) for v in values)
@@ -55,7 +62,9 @@ class Axis:
         object.__setattr__(self, "nodes", _finite_floats(name, self.nodes))
         nodes = self.nodes
         if self.kind not in ("continuous", "discrete"):
-            raise ValueError(f"axis '{name}': kind must be 'continuous' or 'discrete', got {self.kind!r}")
+            raise ValueError(
+                f"axis '{name}': kind must be 'continuous' or 'discrete', got {self.kind!r}"
+            )
         if self.kind == "discrete":
             if len(nodes) == 0:
                 raise ValueError(f"axis '{name}': a discrete axis needs at least one value")
@@ -65,8 +74,10 @@ class Axis:
                 raise ValueError(f"axis '{name}': a discrete axis cannot be periodic")
             return
         if len(nodes) < 2:
-            raise ValueError(f"axis '{name}': a continuous axis needs n >= 2 nodes, got {len(nodes)}")
-        if any(b <= a for a, b in zip(nodes, nodes[1:])):
+            raise ValueError(
+                f"axis '{name}': a continuous axis needs n >= 2 nodes, got {len(nodes)}"
+            )
+        if any(b <= a for a, b in zip(nodes, nodes[1:], strict=False)):
             raise ValueError(
                 f"axis '{name}': nodes must be strictly increasing (sorted, no duplicates)"
             )
@@ -145,7 +156,7 @@ class Axis:
         if "uniform" not in self._cache:
             ok = False
             if not self.is_discrete:
-                gaps = [b - a for a, b in zip(self.nodes, self.nodes[1:])]
+                gaps = [b - a for a, b in zip(self.nodes, self.nodes[1:], strict=False)]
                 if self.periodic:
                     gaps.append(self.nodes[0] + self.period - self.nodes[-1])
                 h = (self.hi - self.lo) / len(gaps)
@@ -176,6 +187,7 @@ class Axis:
         For a discrete axis with ``out_of_range="raise"``, a value that is not one of the choices
         (within 1e-6 relative) raises ``ValueError``.
         """
+        _check_mode(out_of_range)
         if not self.is_discrete:
             i0, i1, w = self.locate(x, out_of_range)
             return torch.where(w > 0.5, i1, i0)
@@ -209,12 +221,19 @@ class Axis:
             ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the nearest choice with
             ``i1 = i0`` and ``w = 0``.
         """
+        _check_mode(out_of_range)
         if self.is_discrete:
             idx = self.nearest_index(x, out_of_range)
             return idx, idx, torch.zeros_like(x)
         n = self.n
         lo = self.nodes[0]
         if self.periodic:
+            # remainder(inf) is NaN: without this check the weights would silently be NaN.
+            if not bool(torch.isfinite(x).all()):
+                v = x[~torch.isfinite(x)].flatten()[0].item()
+                raise ValueError(
+                    f"axis '{self.name or '?'}': value {v} on a periodic axis (must be finite)"
+                )
             if self.is_uniform:
                 h = self.period / n
                 u = torch.remainder((x - lo) / h, n)
@@ -237,10 +256,6 @@ class Axis:
                 raise ValueError(
                     f"axis '{self.name or '?'}': value {v} is outside the grid range [{lo}, {hi}]"
                 )
-        elif out_of_range != "clamp":
-            raise ValueError(
-                f"argument 'out_of_range': expected 'clamp' or 'raise', got {out_of_range!r}"
-            )
         xc = x.clamp(lo, hi)
         if self.is_uniform:
             h = (hi - lo) / (n - 1)
@@ -256,7 +271,12 @@ class Axis:
 
     # ----- serialization ------------------------------------------------------------------
     def to_dict(self) -> dict:
-        return {"nodes": list(self.nodes), "kind": self.kind, "period": self.period, "name": self.name}
+        return {
+            "nodes": list(self.nodes),
+            "kind": self.kind,
+            "period": self.period,
+            "name": self.name,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Axis:
@@ -329,8 +349,14 @@ class Grid:
             ``(N, d)`` float tensor on ``indices.device``.
         """
         self._check_width("indices", indices)
-        if indices.numel() and (bool((indices < 0).any()) or bool((indices >= torch.tensor(self.shape, device=indices.device)).any())):
-            raise ValueError(f"argument 'indices': entries must lie in [0, n_k) for shape {self.shape}")
+        if indices.is_floating_point() or indices.is_complex() or indices.dtype == torch.bool:
+            raise TypeError(f"argument 'indices': expected an integer tensor, got {indices.dtype}")
+        if indices.numel():
+            upper = torch.tensor(self.shape, device=indices.device)
+            if bool((indices < 0).any()) or bool((indices >= upper).any()):
+                raise ValueError(
+                    f"argument 'indices': entries must lie in [0, n_k) for shape {self.shape}"
+                )
         cols = [a.values(indices[:, k], dtype=dtype) for k, a in enumerate(self.axes)]
         return torch.stack(cols, dim=1) if cols else indices.to(dtype or _DEFAULT_DTYPE)
 
@@ -359,7 +385,9 @@ class Grid:
             torch.stack([o[2] for o in out], 1),
         )
 
-    def nearest_indices(self, points: torch.Tensor, out_of_range: OutOfRange = "clamp") -> torch.Tensor:
+    def nearest_indices(
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+    ) -> torch.Tensor:
         """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes."""
         self._check_width("points", points)
         return torch.stack(
@@ -367,7 +395,11 @@ class Grid:
         )
 
     def random_indices(
-        self, n: int, generator: torch.Generator | None = None, *, device: torch.device | str | None = None
+        self,
+        n: int,
+        generator: torch.Generator | None = None,
+        *,
+        device: torch.device | str | None = None,
     ) -> torch.Tensor:
         """``n`` uniformly random multi-indices, ``(n, d)`` long (on the generator's device)."""
         dev = generator.device if generator is not None else device

@@ -1,4 +1,4 @@
-"""The TT container: a list of cores ``(r_{k-1}, n_k, r_k)`` with ``r_0 = r_d = 1``, and its grid."""
+"""The TT container: a list of cores ``(r_{k-1}, n_k, r_k)``, ``r_0 = r_d = 1``, and its grid."""
 
 from __future__ import annotations
 
@@ -32,14 +32,25 @@ class TT:
         cores = list(self.cores)
         if len(cores) == 0:
             raise ValueError("argument 'cores': a TT needs at least one core")
+        for k, c in enumerate(cores):
+            if not isinstance(c, torch.Tensor):
+                raise TypeError(
+                    f"argument 'cores': core {k} must be a torch.Tensor, got {type(c).__name__}"
+                )
+        if self.grid is not None and not isinstance(self.grid, Grid):
+            raise TypeError(
+                f"argument 'grid': expected a Grid or None, got {type(self.grid).__name__}"
+            )
         dev, dt = cores[0].device, cores[0].dtype
         if not cores[0].is_floating_point():
             raise TypeError(f"argument 'cores': expected floating cores, got dtype {dt}")
         prev = 1
         for k, c in enumerate(cores):
-            if not isinstance(c, torch.Tensor) or c.ndim != 3:
-                got = tuple(c.shape) if isinstance(c, torch.Tensor) else type(c).__name__
-                raise ValueError(f"argument 'cores': core {k} must be a 3-D tensor (r, n, r'), got {got}")
+            if c.ndim != 3:
+                raise ValueError(
+                    f"argument 'cores': core {k} must be a 3-D tensor (r, n, r'), "
+                    f"got {tuple(c.shape)}"
+                )
             if c.shape[0] != prev:
                 raise ValueError(
                     f"argument 'cores': core {k} has left rank {c.shape[0]}, expected {prev} "
@@ -47,7 +58,8 @@ class TT:
                 )
             if c.device != dev or c.dtype != dt:
                 raise ValueError(
-                    f"argument 'cores': core {k} is {c.dtype} on {c.device}, core 0 is {dt} on {dev}"
+                    f"argument 'cores': core {k} is {c.dtype} on {c.device}, "
+                    f"core 0 is {dt} on {dev}"
                 )
             prev = c.shape[2]
         if prev != 1:
@@ -102,7 +114,10 @@ class TT:
         return TT(self.cores, grid)
 
     def __repr__(self) -> str:
-        return f"TT(shape={self.shape}, ranks={self.ranks}, dtype={self.dtype}, device={self.device})"
+        return (
+            f"TT(shape={self.shape}, ranks={self.ranks}, dtype={self.dtype}, "
+            f"device={self.device})"
+        )
 
     # Operators delegate to ops (imported lazily: ops imports this module).
     def __add__(self, other):

@@ -1,0 +1,102 @@
+"""Policy: the feedback law ``pi(s) = argmax_a A(s, a)`` of a solution, by TTGO on the
+advantage TT (states interpolated between grid nodes, actions on the action grid)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import torch
+
+from .._validate import check_tensor
+from ..optim import argmax
+from ..tt.tensor import TT
+from .problem import ProjectFn
+from .solution import Solution
+
+__all__ = ["Policy"]
+
+PathLike = str | os.PathLike
+
+
+class Policy:
+    """A loaded TT policy.
+
+    Args:
+        solution: a :class:`Solution` (or use :meth:`load`).
+        ttgo: TTGO settings for the argmax (default: the solution's ``config.ttgo``).
+        project: optional ``project(states (N, n)) -> (N, n)`` (natural order) applied before
+            the lookup; without it, states outside the grid are clamped and angles wrapped by
+            the interpolation itself.
+    """
+
+    def __init__(
+        self, solution: Solution, *, ttgo: Any = None, project: ProjectFn | None = None
+    ) -> None:
+        if not isinstance(solution, Solution):
+            raise TypeError(f"argument 'solution': expected a Solution, got {type(solution).__name__}")
+        self.solution = solution
+        self.ttgo = ttgo if ttgo is not None else solution.config.ttgo
+        self.project = project
+        self.state_order = list(solution.state_order)
+        inv = [0] * len(solution.action_order)
+        for j, i in enumerate(solution.action_order):
+            inv[i] = j
+        self._action_inv = inv
+        self._copies: dict[tuple[str, torch.dtype], TT] = {}
+
+    @classmethod
+    def load(
+        cls, path: PathLike, *, ttgo: Any = None, project: ProjectFn | None = None
+    ) -> Policy:
+        """A policy from a solution (or checkpoint) file; see :meth:`Solution.load`."""
+        return cls(Solution.load(path), ttgo=ttgo, project=project)
+
+    @property
+    def n_state(self) -> int:
+        return len(self.state_order)
+
+    @property
+    def n_action(self) -> int:
+        return len(self._action_inv)
+
+    def _advantage(self, device: torch.device, dtype: torch.dtype) -> TT:
+        key = (str(device), dtype)
+        a = self._copies.get(key)
+        if a is None:
+            a = self.solution.A.to(device=device, dtype=dtype)
+            self._copies[key] = a
+        return a
+
+    def act(self, states: torch.Tensor) -> torch.Tensor:
+        """Actions for states.
+
+        Args:
+            states: ``(N, n)`` or ``(n,)`` float, natural axis order.
+
+        Returns:
+            ``(N, m)`` (or ``(m,)``) actions in natural order, dtype and device of ``states``;
+            discrete action axes carry their values.
+        """
+        single = isinstance(states, torch.Tensor) and states.ndim == 1
+        x = states.unsqueeze(0) if single else states
+        check_tensor("states", x, (None, self.n_state), floating=True, finite=True)
+        if self.project is not None:
+            x = self.project(x)
+        a = self._advantage(x.device, x.dtype)
+        res = argmax(a, x[:, self.state_order], self.ttgo)
+        acts = res.actions.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
+        return acts[0] if single else acts
+
+    __call__ = act
+
+    def advantage(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``A(s, a)`` interpolated, ``(N, n), (N, m) -> (N,)`` (natural orders)."""
+        from ..tt.evaluate import eval_points
+
+        check_tensor("states", states, (None, self.n_state), floating=True)
+        check_tensor("actions", actions, (states.shape[0], self.n_action), floating=True)
+        a = self._advantage(states.device, states.dtype)
+        order_a = list(self.solution.action_order)
+        pts = torch.cat([states[:, self.state_order], actions[:, order_a]], dim=1)
+        return eval_points(a, pts, out_of_range="clamp")

@@ -1,0 +1,170 @@
+"""Candidate search over the action axes of a conditioned TT: beam or prioritized sampling, then
+exact enumeration of a small tail of axes.
+
+The action axes ``y_1 .. y_m`` split into a head ``y_1 .. y_{t}`` searched one axis at a time and
+a tail ``y_{t+1} .. y_m`` whose ``T`` completions are enumerated exactly for every head candidate
+with one GEMM against the precomputed ``(r_t, T)`` tail matrix. With ``t = 0`` the search is
+exhaustive. Each head step extends every partial assignment by all ``n_j`` values of the next
+axis and scores the extensions by the exact moments (or bounds) of their completions (see
+:mod:`ttdp.optim._right`); the beam keeps the ``k`` best, sampling draws from them.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ._kernels import SliceTable, select_mv
+
+__all__ = ["HeadStep", "SearchPlan", "search"]
+
+
+class HeadStep:
+    """One head axis.
+
+    Attributes:
+        n: axis size.
+        table: :class:`SliceTable` of the (signed) core, for extending kept beams.
+        score: ``(r, n (c + 1))`` matrix giving, per extension, ``c`` coordinates whose squared
+            norm is the mean of F^2 over its completions, then the mean of F.
+        c: number of second-moment coordinates.
+        mat: ``(r, n r')`` core matrix (used by the ``bound`` transform), ``hi``/``lo``:
+            ``(r',)`` bounds of the completions.
+        nms: neighbours along the axis are comparable (continuous axis with ``n >= 3``).
+        periodic: the axis wraps (for neighbour comparisons).
+    """
+
+    def __init__(self, n, table, score, c, mat, hi, lo, nms, periodic) -> None:
+        self.n, self.table, self.score, self.c = n, table, score, c
+        self.mat, self.hi, self.lo = mat, hi, lo
+        self.nms, self.periodic = nms, periodic
+
+
+class SearchPlan:
+    """Everything the search needs, precomputed per TT (see ``ttgo.prepare``)."""
+
+    def __init__(self, steps, tail, decode, stats0, method, k, transform, sigmas, alpha, diverse):
+        self.steps: list[HeadStep] = steps
+        self.tail: torch.Tensor = tail  # (r_t, T)
+        self.decode: torch.Tensor = decode  # (T, m - t) long
+        self.stats0 = stats0  # (r_k, c_0 + 1): moments of the whole action slice
+        self.method, self.k, self.transform = method, k, transform
+        self.sigmas, self.alpha, self.diverse = sigmas, alpha, diverse
+
+    def per_state(self) -> int:
+        """Largest temporary (elements) one state needs during the search."""
+        p, most = 1, self.tail.shape[1]
+        for st in self.steps:
+            width = st.mat.shape[1] if self.transform == "bound" else st.n * (st.c + 1)
+            most = max(most, p * width, p * st.n * 3)
+            p = min(self.k, p * st.n)
+        return max(most, p * self.tail.shape[1])
+
+
+def _lower_bound(plan: SearchPlan, left: torch.Tensor) -> torch.Tensor:
+    z = left @ plan.stats0
+    mu = z[:, -1]
+    var = (z[:, :-1].square().sum(dim=1) - mu.square()).clamp_min(0.0)
+    return (mu - plan.sigmas * var.sqrt()).reshape(-1, 1, 1)
+
+
+def _scores(plan, st: HeadStep, v: torch.Tensor, lb) -> torch.Tensor:
+    """Scores ``(B, P, n)`` of all extensions of the ``(B, P, r)`` partial contractions ``v``."""
+    b, p, r = v.shape
+    if plan.transform == "bound":
+        ext = (v.reshape(b * p, r) @ st.mat).reshape(b, p, st.n, -1)
+        return ext.clamp_min(0.0) @ st.hi + ext.clamp_max(0.0) @ st.lo
+    z = (v.reshape(b * p, r) @ st.score).reshape(b, p, st.n, st.c + 1)
+    ms = z[..., : st.c].square().sum(dim=-1)
+    if plan.transform == "square":
+        return ms
+    mu = z[..., st.c]
+    if plan.transform == "shift":
+        return mu - lb
+    return ms + lb * (lb - 2.0 * mu)  # mean of (F - lb)^2
+
+
+def _priority(st: HeadStep, sc: torch.Tensor) -> torch.Tensor:
+    """Rank local maxima along a continuous axis above all other extensions (then by score)."""
+    if st.periodic:
+        left, right = sc.roll(1, dims=-1), sc.roll(-1, dims=-1)
+    else:
+        pad = torch.full_like(sc[..., :1], -torch.inf)
+        left = torch.cat([pad, sc[..., :-1]], dim=-1)
+        right = torch.cat([sc[..., 1:], pad], dim=-1)
+    peak = (sc >= left) & (sc >= right)
+    span = (sc.amax() - sc.amin()).abs() + 1.0
+    return torch.where(peak, sc + span, sc)
+
+
+def _sample(plan, sc: torch.Tensor, first: bool, gen: torch.Generator | None):
+    b, p, n = sc.shape
+    sc = sc.clamp_min(0.0)
+    top = sc.amax(dim=-1, keepdim=True)
+    probs = (sc / top.clamp_min(torch.finfo(sc.dtype).tiny)).pow(plan.alpha)
+    probs = probs + (top <= 0).to(sc.dtype)  # degenerate row: uniform
+    if first:
+        y = torch.multinomial(probs.reshape(b, n), plan.k, replacement=True, generator=gen)
+        return torch.zeros_like(y), y
+    y = torch.multinomial(probs.reshape(b * p, n), 1, generator=gen).reshape(b, p)
+    return torch.arange(p, device=sc.device).expand(b, p), y
+
+
+def search(
+    plan: SearchPlan, left: torch.Tensor, gen: torch.Generator | None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Best candidate per state.
+
+    Args:
+        plan: the precomputed plan.
+        left: ``(B, r_k)`` left vectors.
+        gen: random generator for ``method="sample"``.
+
+    Returns:
+        ``(indices (B, m) long, values (B,))``: action multi-index and its exact (signed) value.
+    """
+    b = left.shape[0]
+    dev = left.device
+    v = left.unsqueeze(1)  # (B, P, r)
+    hist = torch.empty(b, 1, 0, dtype=torch.long, device=dev)
+    lb = _lower_bound(plan, left) if plan.steps and plan.transform in ("shift", "shift_square") else None
+    rows = torch.arange(b, device=dev).unsqueeze(1)
+    for j, st in enumerate(plan.steps):
+        p = v.shape[1]
+        sc = _scores(plan, st, v, lb)
+        if plan.method == "beam":
+            key = _priority(st, sc) if plan.diverse and st.nms else sc
+            kk = min(plan.k, p * st.n)
+            flat = key.reshape(b, p * st.n).topk(kk, dim=1, sorted=False).indices
+            parent, y = flat // st.n, flat % st.n
+        else:
+            parent, y = _sample(plan, sc, j == 0, gen)
+        kk = y.shape[1]
+        gidx = (rows * p + parent).reshape(-1)
+        hist = torch.cat([hist.reshape(b * p, -1)[gidx].reshape(b, kk, -1), y.unsqueeze(2)], dim=2)
+        v = select_mv(v.reshape(b * p, -1)[gidx], st.table, y.reshape(-1)).reshape(b, kk, -1)
+    p, r = v.shape[1], v.shape[2]
+    big = plan.tail.shape[1]
+    vals = (v.reshape(b * p, r) @ plan.tail).reshape(b, p * big)
+    best, flat = vals.max(dim=1)
+    parent, tail_idx = flat // big, flat % big
+    idx = torch.cat([hist[torch.arange(b, device=dev), parent], plan.decode[tail_idx]], dim=1)
+    return idx, best
+
+
+def make_step(core: torch.Tensor, stats, j: int, nms: bool, periodic: bool, dtype) -> HeadStep:
+    """Build head step ``j`` from the float64 core and :class:`RightStats` (cast to ``dtype``)."""
+    r0, n, r1 = core.shape
+    cmat, svec = stats.C[j + 1], stats.s[j + 1]
+    proj = torch.cat([cmat, svec.unsqueeze(1)], dim=1)
+    score = torch.einsum("anb,bc->anc", core, proj).reshape(r0, -1)
+    return HeadStep(
+        n=n,
+        table=SliceTable(core.to(dtype)),
+        score=score.to(dtype),
+        c=cmat.shape[1],
+        mat=core.reshape(r0, n * r1).to(dtype),
+        hi=stats.hi[j + 1].to(dtype),
+        lo=stats.lo[j + 1].to(dtype),
+        nms=nms,
+        periodic=periodic,
+    )

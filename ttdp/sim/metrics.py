@@ -1,0 +1,194 @@
+"""Success criteria and episode metrics of the pushing evaluation protocol (spec section 8)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ..systems.pusher_slider.dynamics import check_states, wrap_angle
+from ..systems.pusher_slider.params import PusherSliderParams
+
+__all__ = [
+    "SuccessCriterion",
+    "PRIMARY",
+    "STRICT",
+    "AUTHORS_SUCCESS",
+    "in_tolerance",
+    "in_domain",
+    "FinalErrors",
+    "final_errors",
+    "EpisodeMetrics",
+    "summarize",
+]
+
+
+@dataclass(frozen=True)
+class SuccessCriterion:
+    """A tolerance set around the goal pose ``(0, 0, 0)``.
+
+    Attributes:
+        name: label for reports.
+        box: ``(|s_x| max, |s_y| max)`` [m], or ``None``.
+        radius: ``||(s_x, s_y)||`` max [m], or ``None``.
+        angle: ``|s_theta|`` max [rad].
+        wrap: compare the wrapped angle (``False`` reproduces the authors' unwrapped test).
+    """
+
+    name: str
+    box: tuple[float, float] | None
+    radius: float | None
+    angle: float
+    wrap: bool = True
+
+
+PRIMARY = SuccessCriterion("primary", box=(0.03, 0.03), radius=None, angle=math.radians(15.0))
+"""[A]'s tolerances with the wrapped angle: |s_x|, |s_y| <= 3 cm, |wrap(s_theta)| <= 15 deg."""
+
+STRICT = SuccessCriterion("strict", box=None, radius=0.02, angle=0.1)
+"""||(s_x, s_y)|| <= 2 cm and |wrap(s_theta)| <= 0.1 rad."""
+
+AUTHORS_SUCCESS = SuccessCriterion(
+    "authors", box=(0.03, 0.03), radius=None, angle=math.radians(15.0), wrap=False
+)
+"""[A]'s literal test (angle not wrapped); for cross-checks only."""
+
+
+def in_tolerance(states: torch.Tensor, criterion: SuccessCriterion = PRIMARY) -> torch.Tensor:
+    """``(N,)`` bool: the block pose of ``states (N, 6)`` lies in the tolerance set."""
+    x = check_states(states)
+    th = wrap_angle(x[:, 2]) if criterion.wrap else x[:, 2]
+    ok = th.abs() <= criterion.angle
+    if criterion.box is not None:
+        ok = ok & (x[:, 0].abs() <= criterion.box[0]) & (x[:, 1].abs() <= criterion.box[1])
+    if criterion.radius is not None:
+        ok = ok & (torch.linalg.vector_norm(x[:, :2], dim=1) <= criterion.radius)
+    return ok
+
+
+def in_domain(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
+    """``(N,)`` bool: the block centre lies in the block domain (closed box)."""
+    (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
+    sx, sy = states[:, 0], states[:, 1]
+    return (sx >= x0) & (sx <= x1) & (sy >= y0) & (sy <= y1)
+
+
+@dataclass(frozen=True)
+class FinalErrors:
+    """Per-episode final errors, each ``(N,)`` float: ``x, y`` [m] (signed), ``position``
+    ``||(s_x, s_y)||`` [m], ``theta`` ``wrap(s_theta)`` [rad] (signed)."""
+
+    x: torch.Tensor
+    y: torch.Tensor
+    position: torch.Tensor
+    theta: torch.Tensor
+
+
+def final_errors(states: torch.Tensor) -> FinalErrors:
+    """Errors of final states ``(N, 6)`` with respect to the goal ``(0, 0, 0)``."""
+    x = check_states(states)
+    return FinalErrors(
+        x[:, 0], x[:, 1], torch.linalg.vector_norm(x[:, :2], dim=1), wrap_angle(x[:, 2])
+    )
+
+
+def _quantile(x: torch.Tensor, q: float) -> float:
+    x = x[torch.isfinite(x)]
+    return float("nan") if x.numel() == 0 else float(torch.quantile(x.double(), q))
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """Summary of a batch of evaluation episodes (spec section 8).
+
+    Attributes:
+        n: number of episodes.
+        success_rate: fraction with the final state in :data:`PRIMARY` and inside the domain.
+        strict_success_rate: same with :data:`STRICT`.
+        left_domain_rate: fraction whose block centre left the domain (failures).
+        position_error_median: median final ``||(s_x, s_y)||`` [m].
+        position_error_p95: 95th percentile [m].
+        theta_error_median: median final ``|wrap(s_theta)|`` [rad].
+        theta_error_p95: 95th percentile [rad].
+        entry_time_median: median over successful episodes of the time [s] of the first
+            entry into the primary set after which the state never leaves it (nan if none).
+        entry_time_p95: 95th percentile [s].
+        success: ``(N,)`` bool per episode (primary).
+        strict_success: ``(N,)`` bool per episode.
+        left_domain: ``(N,)`` bool per episode.
+        entry_time: ``(N,)`` float [s], nan where the episode did not end in the set.
+        errors: final errors per episode.
+    """
+
+    n: int
+    success_rate: float
+    strict_success_rate: float
+    left_domain_rate: float
+    position_error_median: float
+    position_error_p95: float
+    theta_error_median: float
+    theta_error_p95: float
+    entry_time_median: float
+    entry_time_p95: float
+    success: torch.Tensor
+    strict_success: torch.Tensor
+    left_domain: torch.Tensor
+    entry_time: torch.Tensor
+    errors: FinalErrors
+
+    def as_dict(self) -> dict[str, float]:
+        """The scalar fields (for reports and JSON)."""
+        keys = (
+            "n", "success_rate", "strict_success_rate", "left_domain_rate",
+            "position_error_median", "position_error_p95", "theta_error_median",
+            "theta_error_p95", "entry_time_median", "entry_time_p95",
+        )  # fmt: skip
+        return {k: getattr(self, k) for k in keys}
+
+
+def summarize(
+    final_states: torch.Tensor,
+    left_domain: torch.Tensor,
+    entry_step: torch.Tensor,
+    dt: float,
+) -> EpisodeMetrics:
+    """Metrics from per-episode outcomes.
+
+    Args:
+        final_states: ``(N, 6)`` last states (for episodes that left the domain: the first state
+            outside it).
+        left_domain: ``(N,)`` bool.
+        entry_step: ``(N,)`` long step of the last entry into the primary set (``-1`` if the
+            episode did not end in it).
+        dt: time step [s].
+
+    Returns:
+        :class:`EpisodeMetrics`.
+    """
+    x = check_states(final_states)
+    left = left_domain.to(torch.bool)
+    succ = in_tolerance(x, PRIMARY) & ~left
+    strict = in_tolerance(x, STRICT) & ~left
+    err = final_errors(x)
+    entry = torch.where(
+        succ & (entry_step >= 0), entry_step.to(x.dtype) * dt, torch.full_like(x[:, 0], math.nan)
+    )
+    n = x.shape[0]
+    return EpisodeMetrics(
+        n=n,
+        success_rate=float(succ.double().mean()),
+        strict_success_rate=float(strict.double().mean()),
+        left_domain_rate=float(left.double().mean()),
+        position_error_median=_quantile(err.position, 0.5),
+        position_error_p95=_quantile(err.position, 0.95),
+        theta_error_median=_quantile(err.theta.abs(), 0.5),
+        theta_error_p95=_quantile(err.theta.abs(), 0.95),
+        entry_time_median=_quantile(entry, 0.5),
+        entry_time_p95=_quantile(entry, 0.95),
+        success=succ,
+        strict_success=strict,
+        left_domain=left,
+        entry_time=entry,
+        errors=err,
+    )
