@@ -29,7 +29,7 @@ EPISODES = [
      [-0.40, -0.25, 0.0, X_TOUCH, -0.05, 0], [(3.0, 0.1, 0.0, 0)]),
     ("face switches 1 -> 0 -> 3", [0.05, -0.45, math.pi / 6, -0.07, 0.0, 1],
      [(2.0, 0.1, 0.0, 1), (1.5, 0.1, 0.0, 0), (1.5, 0.1, 0.0, 3)]),
-    ("tangential push inside the cone (v_t = 0.3 v_n)", [0.40, 0.40, math.pi, X_TOUCH, 0.0, 0],
+    ("tangential push inside the cone (v_t = 0.3 v_n)", [0.42, 0.05, math.pi, X_TOUCH, 0.0, 0],
      [(3.0, 0.1, 0.03, 0)]),
 ]
 

@@ -18,7 +18,7 @@ def test_step_moves_and_clamps(dtype):
     assert torch.allclose(s1[0], torch.tensor([0.1, -0.05], dtype=dtype))
     assert torch.allclose(s1[1], torch.tensor([1.0, -1.0], dtype=dtype))
     # Actions above the limit are clipped.
-    assert torch.equal(PM.step(s, 5 * a, p)[0], PM.step(s, a.clamp(-1, 1), p)[0])
+    assert torch.equal(PM.step(s, 5 * a, p), PM.step(s, (5 * a).clamp(-1, 1), p))
 
 
 def test_reward_terms():

@@ -226,3 +226,14 @@ def test_device_follows_inputs(device, tmp_path):
     assert back.device.type == "cpu"
     torch.testing.assert_close(full(back), full(a).cpu())
     assert load(tmp_path / "a.tt", device=device).device.type == device
+
+
+def test_tt_container_rejects_bad_cores():
+    with pytest.raises(TypeError, match="core 1 must be a torch.Tensor"):
+        TT([torch.ones(1, 2, 1, dtype=torch.float64), [1.0]])
+    with pytest.raises(TypeError, match="grid"):
+        TT([torch.ones(1, 2, 1, dtype=torch.float64)], grid=(2,))
+    with pytest.raises(ValueError, match="left rank"):
+        TT([torch.ones(1, 2, 2, dtype=torch.float64), torch.ones(3, 2, 1, dtype=torch.float64)])
+    with pytest.raises(ValueError, match="3-D"):
+        TT([torch.ones(2, 1, dtype=torch.float64)])

@@ -1,1 +1,36 @@
-"""ttdp.optim."""
+"""TTGO: argmax/argmin over some axes of a TT, conditioned on points of the others."""
+
+from .condition import Conditioned, condition
+from .errors import TTGOError
+from .global_opt import GlobalResult, global_max, global_min
+from .refine import coordinate_ascent
+from .ttgo import (
+    EXACT,
+    GLOBAL,
+    POLICY,
+    ArgmaxResult,
+    Prepared,
+    TTGOConfig,
+    argmax,
+    argmin,
+    prepare,
+)
+
+__all__ = [
+    "TTGOConfig",
+    "POLICY",
+    "EXACT",
+    "GLOBAL",
+    "ArgmaxResult",
+    "Prepared",
+    "prepare",
+    "argmax",
+    "argmin",
+    "Conditioned",
+    "condition",
+    "GlobalResult",
+    "global_max",
+    "global_min",
+    "coordinate_ascent",
+    "TTGOError",
+]

@@ -112,7 +112,7 @@ def eval_points(
     check_int("max_batch", max_batch, minimum=1)
     # Locate in the wider of the two dtypes: float32 points on a float64 TT would otherwise get
     # float32 interpolation weights (errors ~1e-7 * x / h, large on fine grids).
-    points = points.to(tt.device)  # XXX
+    points = points.to(device=tt.device, dtype=torch.promote_types(points.dtype, tt.dtype))
     i0, i1, w = grid.locate(points, out_of_range)
 
     def slices(k: int, s: int, e: int) -> torch.Tensor:

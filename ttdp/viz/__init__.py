@@ -5,6 +5,7 @@ matplotlib is imported only when a drawing function runs (install the ``plot`` e
 
 from .animate import animate_episode, ffmpeg_available
 from .draw import (
+    atomic_output,
     block_outline,
     draw_block,
     draw_pusher,
@@ -20,6 +21,7 @@ from .trajectories import episodes_from_tensor, plot_rollout, plot_trajectories
 
 __all__ = [
     "animate_episode",
+    "atomic_output",
     "block_outline",
     "draw_block",
     "draw_pusher",

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..systems.pusher_slider.params import PusherSliderParams
-from .draw import draw_block, draw_pusher, draw_target, new_figure, setup_axes
+from .draw import atomic_output, draw_block, draw_pusher, draw_target, new_figure, setup_axes
 from .trajectories import _as_np
 
 __all__ = ["animate_episode", "ffmpeg_available"]
@@ -90,19 +89,14 @@ def animate_episode(
 
     fig.subplots_adjust(0.14, 0.1, 0.97, 0.92)
     anim = FuncAnimation(fig, draw, frames=frames, blit=False, repeat=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: str) -> None:
         if suffix == ".gif":
             anim.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi)
         else:
             from matplotlib.animation import FFMpegWriter
 
             anim.save(tmp, writer=FFMpegWriter(fps=fps), dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+
+    atomic_output(path, write)
     return path

@@ -28,6 +28,7 @@ __all__ = [
     "setup_axes",
     "new_figure",
     "save_figure",
+    "atomic_output",
     "render_rgb",
 ]
 
@@ -98,17 +99,14 @@ def draw_pusher(
     *,
     color: str | tuple = "tab:red",
     alpha: float = 1.0,
-    zorder: float = 3.0,
+    ms: float = 6.0,
+    zorder: float = 5.0,
 ) -> list:
-    """Draw the pusher as a filled circle of radius ``r_p`` (at least visible) at its position."""
-    from matplotlib.patches import Circle
-
+    """Draw the pusher centre as a round marker of ``ms`` points (enlarged: ``r_p`` = 5 mm
+    would be about a pixel at the usual scale)."""
     p = pusher_position(state, params)
-    r = max(params.pusher_radius, 0.004)
-    c = Circle((p[0], p[1]), r, facecolor=color, edgecolor="black", lw=0.6, alpha=alpha,
-               zorder=zorder)
-    ax.add_patch(c)
-    return [c]
+    return ax.plot([p[0]], [p[1]], ls="none", marker="o", ms=ms, mfc=color, mec="black",
+                   mew=0.6, alpha=alpha, zorder=zorder)
 
 
 def draw_target(ax: Any, params: PusherSliderParams, *, color: str = "0.35") -> list:
@@ -155,20 +153,33 @@ def new_figure(size: tuple[float, float] = (6.0, 6.0), dpi: int = 100) -> tuple[
     return fig, ax
 
 
-def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
-    """Save ``fig`` atomically (temp file in the same folder, then ``os.replace``)."""
+def atomic_output(path: str | os.PathLike, write: Any) -> Path:
+    """Call ``write(tmp_path)`` on a temp file next to ``path``, then ``os.replace`` it there.
+
+    The temp file keeps the suffix of ``path`` (writers choose the format by it) and gets the
+    usual permissions (``0o666`` less the umask) instead of ``mkstemp``'s private ``0o600``.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, **{"bbox_inches": "tight", **kwargs})
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
     return path
+
+
+def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
+    """Save ``fig`` atomically (temp file in the same folder, then ``os.replace``)."""
+    opts = {"bbox_inches": "tight", **kwargs}
+    return atomic_output(path, lambda tmp: fig.savefig(tmp, **opts))
 
 
 def render_rgb(state: Any, params: PusherSliderParams, *, size: int = 400) -> np.ndarray:

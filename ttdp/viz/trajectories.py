@@ -106,7 +106,8 @@ def plot_trajectories(
             draw_block(ax, e[t], params, color=col, alpha=1.0 if final else alpha,
                        lw=1.6 if final else 0.9, fill=final)
             if show_pusher:
-                draw_pusher(ax, e[t], params, color=col, alpha=1.0 if final else alpha)
+                draw_pusher(ax, e[t], params, color=col, alpha=1.0 if final else alpha,
+                            ms=5.0 if final else 3.5)
         ax.plot(e[0, 0], e[0, 1], marker="o", color=col, ms=4, zorder=2.5)
         faces = np.round(e[:, 5])
         sw = np.nonzero(faces[1:] != faces[:-1])[0] + 1
@@ -116,9 +117,11 @@ def plot_trajectories(
             switch_drawn = True
             for t in sw:
                 draw_block(ax, e[t], params, color=col, alpha=0.9, lw=1.1, marker=True)
-                draw_pusher(ax, e[t], params, color=col, alpha=0.9)
+                draw_pusher(ax, e[t], params, color=col, alpha=0.9, ms=4.0)
     if labels is not None or switch_drawn:
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+        # below the axes, so that it never hides a trajectory
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=8, ncol=2,
+                  framealpha=0.9)
     if path is not None:
         save_figure(fig, Path(path), dpi=dpi)
     return fig
