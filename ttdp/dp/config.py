@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 
 from .._validate import check_int, check_positive, check_probability
+from ..optim import TTGOConfig
 from .problem import RewardScaling
 
 __all__ = ["SolverConfig", "SOLVER_PRESETS", "ConfigMismatch", "RESUME_FREE_FIELDS"]
@@ -22,12 +23,6 @@ _DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
 class ConfigMismatch(ValueError):
     """A checkpoint or solution was made with another problem or configuration."""
-
-
-def _ttgo_default() -> Any:
-    from ..optim import TTGOConfig
-
-    return TTGOConfig()
 
 
 @dataclass(frozen=True)
@@ -69,7 +64,7 @@ class SolverConfig:
     alpha: float = 1.0
     delta_max: float = 1e-4
     max_iterations: int = 100
-    ttgo: Any = None
+    ttgo: TTGOConfig = field(default_factory=TTGOConfig)
     max_batch: int = 2**16
     dtype: torch.dtype = torch.float64
     device: str | None = None
@@ -93,7 +88,9 @@ class SolverConfig:
         check_positive("delta_max", self.delta_max, allow_zero=True)
         check_int("max_iterations", self.max_iterations, minimum=0)
         if self.ttgo is None:
-            object.__setattr__(self, "ttgo", _ttgo_default())
+            object.__setattr__(self, "ttgo", TTGOConfig())
+        if not isinstance(self.ttgo, TTGOConfig):
+            raise TypeError(f"argument 'ttgo': expected a TTGOConfig, got {type(self.ttgo).__name__}")
         check_int("max_batch", self.max_batch, minimum=1)
         if isinstance(self.dtype, str):
             if self.dtype not in _DTYPES:
@@ -111,7 +108,7 @@ class SolverConfig:
                 f"argument 'reward_scaling': expected 'none' or 'dt', got {self.reward_scaling!r}"
             ) from None
         if self.kick_rank is not None:
-            check_int("kick_rank", self.kick_rank, minimum=0)
+            check_int("kick_rank", self.kick_rank, minimum=1)
         for name in ("warm_start", "cache_policy"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"argument '{name}': expected a bool, got {getattr(self, name)!r}")
@@ -130,7 +127,7 @@ class SolverConfig:
             elif f.name == "reward_scaling":
                 v = v.value
             elif f.name == "ttgo":
-                v = _jsonable(dataclasses.asdict(v)) if dataclasses.is_dataclass(v) else repr(v)
+                v = _jsonable(dataclasses.asdict(v))
             elif isinstance(v, float) and not math.isfinite(v):
                 v = repr(v)
             out[f.name] = v
@@ -143,8 +140,6 @@ class SolverConfig:
         tt = d.pop("ttgo", None)
         ttgo = None
         if isinstance(tt, dict):
-            from ..optim import TTGOConfig
-
             names = {f.name for f in dataclasses.fields(TTGOConfig)}
             ttgo = TTGOConfig(**{k: v for k, v in tt.items() if k in names})
         return cls(ttgo=ttgo, **d)

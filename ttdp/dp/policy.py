@@ -9,7 +9,7 @@ from typing import Any
 import torch
 
 from .._validate import check_tensor
-from ..optim import argmax
+from ..optim import Prepared, argmax, prepare
 from ..tt.tensor import TT
 from .problem import ProjectFn
 from .solution import Solution
@@ -44,6 +44,7 @@ class Policy:
             inv[i] = j
         self._action_inv = inv
         self._copies: dict[tuple[str, torch.dtype], TT] = {}
+        self._prepared: dict[tuple[str, torch.dtype], Prepared] = {}
 
     @classmethod
     def load(
@@ -68,6 +69,14 @@ class Policy:
             self._copies[key] = a
         return a
 
+    def _prepare(self, device: torch.device, dtype: torch.dtype) -> Prepared:
+        key = (str(device), dtype)
+        p = self._prepared.get(key)
+        if p is None:
+            p = prepare(self._advantage(device, dtype), self.n_state, self.ttgo)
+            self._prepared[key] = p
+        return p
+
     def act(self, states: torch.Tensor) -> torch.Tensor:
         """Actions for states.
 
@@ -83,8 +92,7 @@ class Policy:
         check_tensor("states", x, (None, self.n_state), floating=True, finite=True)
         if self.project is not None:
             x = self.project(x)
-        a = self._advantage(x.device, x.dtype)
-        res = argmax(a, x[:, self.state_order], self.ttgo)
+        res = argmax(self._prepare(x.device, x.dtype), x[:, self.state_order])
         acts = res.actions.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
         return acts[0] if single else acts
 

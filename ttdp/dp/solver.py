@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import torch
 
-from ..optim import argmax
+from ..optim import argmax, prepare
 from ..tt.create import zeros
 from ..tt.cross import cross
 from ..tt.evaluate import eval_points
@@ -90,7 +90,10 @@ class _Context:
                   max_batch=self.cfg.max_batch, dtype=self.dtype, device=self.device)
         if self.cfg.kick_rank is not None:
             kw["kick_rank"] = self.cfg.kick_rank
-        return cross(fn, grid, start=start if self.cfg.warm_start else None, **kw)
+        # A zero TT (V^0) carries no pivot information: start such a cross cold.
+        if start is not None and (not self.cfg.warm_start or float(norm(start)) == 0.0):
+            start = None
+        return cross(fn, grid, start=start, **kw)
 
 
 class _Clock:
@@ -116,10 +119,13 @@ def _policy_fn(ctx: _Context, a_prev: TT, seed: int, clock: _Clock):
         ttgo = dataclasses.replace(ttgo, seed=seed)
     width = ctx.m + 1 + ctx.n
     cache = RowCache(width, dtype=ctx.dtype, device=ctx.device) if ctx.cacheable else None
+    prepared = []  # TTGO tables of A^{k-1}, built on first use and shared by all value crosses
 
     def compute(s_tt: torch.Tensor) -> torch.Tensor:
         t0 = time.perf_counter()
-        acts = argmax(a_prev, s_tt, ttgo).actions.to(dtype=ctx.dtype, device=ctx.device)
+        if not prepared:
+            prepared.append(prepare(a_prev, ctx.n, ttgo))
+        acts = argmax(prepared[0], s_tt).actions.to(dtype=ctx.dtype, device=ctx.device)
         clock.seconds["policy"] += time.perf_counter() - t0
         clock.evals["policy"] += s_tt.shape[0]
         r, s1 = ctx.model(s_tt, acts)

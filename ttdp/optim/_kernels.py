@@ -25,8 +25,9 @@ class SliceTable:
     Attributes:
         perm: ``(n, r, r')`` contiguous slices.
         flat: ``(n r, r')`` view of ``perm`` (rows ``i r .. i r + r - 1`` are slice ``i``).
-        pair: ``(n, r, 2 r')`` slices ``i`` and ``nxt[i]`` side by side, or ``None`` when the axis
-            is never interpolated.
+        nxt: ``(n,)`` long index of the interpolation partner of each slice (``i + 1``, wrapping
+            on periodic axes), or ``None`` when the axis is never interpolated.
+        pair: ``(n, r, 2 r')`` slices ``i`` and ``nxt[i]`` side by side, or ``None``.
         r, n: left rank and number of slices.
     """
 
@@ -34,6 +35,7 @@ class SliceTable:
         self.perm = core.permute(1, 0, 2).contiguous()
         self.n, self.r = self.perm.shape[0], self.perm.shape[1]
         self.flat = self.perm.reshape(self.n * self.r, self.perm.shape[2])
+        self.nxt = nxt
         self.pair = None if nxt is None else torch.cat([self.perm, self.perm[nxt]], dim=2)
         # Periodic axes wrap (nxt[n-1] = 0); CSR rows then need their two column blocks swapped
         # to keep column indices sorted, which some sparse backends require.
@@ -59,16 +61,15 @@ def select_mv(
     v: torch.Tensor,
     table: SliceTable,
     i0: torch.Tensor,
-    i1: torch.Tensor | None = None,
     w: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """``out[b] = v[b] @ ((1 - w[b]) core[:, i0[b]] + w[b] core[:, i1[b]])``.
+    """``out[b] = v[b] @ ((1 - w[b]) core[:, i0[b]] + w[b] core[:, nxt[i0[b]]])``.
 
     Args:
         v: ``(B, r)`` float.
-        table: the core's :class:`SliceTable` (``pair`` required when ``w`` is given).
-        i0: ``(B,)`` long slice index; ``i1``: ``(B,)`` long second index (must equal the
-            table's ``nxt[i0]``), ``w``: ``(B,)`` float weight of ``i1``; omit both for no
+        table: the core's :class:`SliceTable` (built with ``nxt`` when ``w`` is given).
+        i0: ``(B,)`` long slice index.
+        w: ``(B,)`` float weight of the partner slice ``nxt[i0]``; ``None`` for no
             interpolation.
 
     Returns:
@@ -77,13 +78,14 @@ def select_mv(
     b, r = v.shape
     if b < _SPARSE_MIN_ROWS:
         if w is None:
-            return torch.bmm(v.unsqueeze(1), table.perm[i0]).squeeze(1)
-        out = torch.bmm(v.unsqueeze(1), table.pair[i0]).squeeze(1)
+            return torch.bmm(v.unsqueeze(1), table.perm.index_select(0, i0)).squeeze(1)
+        out = torch.bmm(v.unsqueeze(1), table.pair.index_select(0, i0)).squeeze(1)
         half = out.shape[1] // 2
         return torch.lerp(out[:, :half], out[:, half:], w.unsqueeze(1))
     base = i0.unsqueeze(1) * r + table._ar
     if w is None:
         return _csr_mm(b, base, v, table.flat.shape[0], table.flat)
+    i1 = table.nxt[i0]
     w1 = w.unsqueeze(1)
     a, c = v - v * w1, v * w1
     second = i1.unsqueeze(1) * r + table._ar

@@ -79,84 +79,107 @@ class GivenPlan:
                 self.tables.append(None)
             else:
                 self.tables.append(SliceTable(tt.cores[j], nxt))
-        self._uni = [j for j, a in enumerate(axes) if not a.is_discrete and a.is_uniform]
-        self._other = [j for j in range(k) if j not in self._uni]
-        if self._uni:
-            dev, dt = self.device, self.dtype
-            ua = [axes[j] for j in self._uni]
-            inf = float("inf")
-            lo = [a.nodes[0] for a in ua]
-            self._lo = torch.tensor(lo, device=dev, dtype=dt)
-            self._cmin = torch.tensor([-inf if a.periodic else a.lo for a in ua], device=dev, dtype=dt)
-            self._cmax = torch.tensor([inf if a.periodic else a.hi for a in ua], device=dev, dtype=dt)
-            h = [a.period / a.n if a.periodic else (a.hi - a.lo) / (a.n - 1) for a in ua]
-            self._h = torch.tensor(h, device=dev, dtype=dt)
-            self._n = torch.tensor([a.n for a in ua], device=dev, dtype=dt)
-            self._nl = self._n.long()
-            self._imax = torch.tensor([a.n - 1 if a.periodic else a.n - 2 for a in ua], device=dev)
-            self._any_periodic = any(a.periodic for a in ua)
-            self._all_uni = len(self._uni) == k
-            self._uni_t = torch.tensor(self._uni, device=dev)
+        dev, dt = self.device, self.dtype
+        self._nxt0 = _next_index(axes[0], dev) if k else None
+        kinds = ["d" if a.is_discrete else "u" if a.is_uniform else "o" for a in axes]
+        self._disc = [j for j in range(k) if kinds[j] == "d"]
+        self._other = [j for j in range(k) if kinds[j] == "o"]
+        self._disc_t = torch.tensor(self._disc, device=dev, dtype=torch.long)
+        inf = float("inf")
+        # Uniform continuous columns follow Axis.locate's formula; discrete and non-uniform
+        # columns get neutral parameters here (u = 0) and are overwritten below.
+        lo, h, cmin, cmax, nn, imax, chk_lo, chk_hi = [], [], [], [], [], [], [], []
+        for a, kind in zip(axes, kinds):
+            if kind != "u":
+                lo.append(0.0), h.append(1.0), cmin.append(0.0), cmax.append(0.0)
+                nn.append(1), imax.append(0), chk_lo.append(-inf), chk_hi.append(inf)
+            elif a.periodic:
+                lo.append(a.nodes[0]), h.append(a.period / a.n), cmin.append(-inf)
+                cmax.append(inf), nn.append(a.n), imax.append(a.n - 1)
+                chk_lo.append(-inf), chk_hi.append(inf)
+            else:
+                lo.append(a.lo), h.append((a.hi - a.lo) / (a.n - 1)), cmin.append(a.lo)
+                cmax.append(a.hi), nn.append(a.n), imax.append(a.n - 2)
+                span = 1e-12 * (a.hi - a.lo)
+                chk_lo.append(a.lo - span), chk_hi.append(a.hi + span)
+
+        def tens(vals, dtype=dt):
+            return torch.tensor(vals, device=dev, dtype=dtype)
+
+        self._lo, self._h, self._cmin, self._cmax = tens(lo), tens(h), tens(cmin), tens(cmax)
+        self._n = tens(nn)
+        self._imax = tens(imax, torch.long)
+        self._chk_lo, self._chk_hi = tens(chk_lo), tens(chk_hi)
+        self._any_periodic = any(a.periodic for a in axes)
+        if self._disc:
+            width = max(axes[j].n for j in self._disc)
+            pad = [list(axes[j].nodes) + [inf] * (width - axes[j].n) for j in self._disc]
+            self._dnodes = tens(pad)  # (kd, width), padding never nearest
+            self._dtol = tens([1e-6 * max(1.0, max(abs(v) for v in axes[j].nodes)) for j in self._disc])
 
     def chunk(self) -> int:
         """Most states whose conditioning temporaries fit the element budget."""
-        widest = max([2 * self.r_out] + [2 * (t.r + 1) for t in self.tables if t is not None])
+        widest = max([2 * self.r_out] + [4 * (t.r + 1) for t in self.tables if t is not None])
         return max(1, _BUDGET // widest)
 
-    def locate(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``x``: ``(N, k)`` float -> ``(i0, i1, w)`` each ``(N, k)`` (long, long, float)."""
-        n = x.shape[0]
-        if self._uni and self._all_uni:
-            return self._locate_uniform(x)
-        i0 = torch.empty(n, self.k, dtype=torch.long, device=x.device)
-        i1 = torch.empty_like(i0)
-        w = torch.empty(n, self.k, dtype=x.dtype, device=x.device)
-        if self._uni:
-            a, b, c = self._locate_uniform(x.index_select(1, self._uni_t))
-            i0[:, self._uni], i1[:, self._uni], w[:, self._uni] = a, b, c
-        for j in self._other:
-            try:
-                a, b, c = self.axes[j].locate(x[:, j], self.out_of_range)
-            except ValueError as e:
-                raise TTGOError(f"argument 'given': column {j}: {e}") from None
-            i0[:, j], i1[:, j], w[:, j] = a, b, c
-        return i0, i1, w
+    def locate(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Interpolation cells of states, as :meth:`ttdp.tt.Grid.locate`.
 
-    def _locate_uniform(self, x: torch.Tensor):
+        Args:
+            x: ``(N, k)`` float, finite.
+
+        Returns:
+            ``(i0, w)``: ``(N, k)`` long left node and ``(N, k)`` float weight of its partner
+            node (``i0 + 1``, wrapping on periodic axes; ``w = 0`` on discrete axes).
+        """
         if self.out_of_range == "raise":
-            span = self._cmax - self._cmin
-            bad = (x < self._cmin - 1e-12 * span) | (x > self._cmax + 1e-12 * span)
+            bad = (x < self._chk_lo) | (x > self._chk_hi)
             if bool(bad.any()):
                 row, col = (int(t) for t in bad.nonzero()[0])
-                j = self._uni[col] if not self._all_uni else col
+                a = self.axes[col]
                 raise TTGOError(
-                    f"argument 'given': value {x[row, col].item()} in row {row}, column {j} is "
-                    f"outside the grid range [{self.axes[j].lo}, {self.axes[j].hi}]"
+                    f"argument 'given': value {x[row, col].item()} in row {row}, column {col} is "
+                    f"outside the grid range [{a.lo}, {a.hi}]"
                 )
         u = (torch.clamp(x, self._cmin, self._cmax) - self._lo) / self._h
         if self._any_periodic:
             u = torch.remainder(u, self._n)  # a no-op on clamped non-periodic columns
         i0 = torch.minimum(torch.floor(u).long().clamp_(min=0), self._imax)
         w = (u - i0).clamp_(0.0, 1.0)
-        i1 = torch.remainder(i0 + 1, self._nl) if self._any_periodic else i0 + 1
-        return i0, i1, w
+        if self._disc:
+            dist = (x.index_select(1, self._disc_t).unsqueeze(2) - self._dnodes).abs()
+            dmin, di = dist.min(dim=2)
+            if self.out_of_range == "raise" and bool((dmin > self._dtol).any()):
+                row, c = (int(t) for t in (dmin > self._dtol).nonzero()[0])
+                j = self._disc[c]
+                raise TTGOError(
+                    f"argument 'given': value {x[row, j].item()} in row {row}, column {j} is not "
+                    f"one of the discrete choices {self.axes[j].nodes}"
+                )
+            i0 = i0.index_copy(1, self._disc_t, di)
+        for j in self._other:
+            try:
+                a, _, c = self.axes[j].locate(x[:, j], self.out_of_range)
+            except ValueError as e:
+                raise TTGOError(f"argument 'given': column {j}: {e}") from None
+            i0[:, j], w[:, j] = a, c
+        return i0, w
 
     def left(self, x: torch.Tensor) -> torch.Tensor:
         """Left vectors for states ``x``: ``(N, k)`` float (finite, validated) -> ``(N, r_k)``."""
         n = x.shape[0]
         if self.k == 0:
             return torch.ones(n, 1, device=self.device, dtype=self.dtype)
-        i0, i1, w = self.locate(x)
-        for j in range(self.k):
-            a0 = i0[:, j]
-            if j == 0:
-                v = self.first[a0]
-                if not self.axes[0].is_discrete:
-                    v = torch.lerp(v, self.first[i1[:, 0]], w[:, :1])
-            elif self.axes[j].is_discrete:
-                v = select_mv(v, self.tables[j], a0)
+        i0, w = self.locate(x)
+        a0 = i0[:, 0]
+        v = self.first.index_select(0, a0)
+        if self._nxt0 is not None:
+            v = torch.lerp(v, self.first.index_select(0, self._nxt0[a0]), w[:, :1])
+        for j in range(1, self.k):
+            if self.axes[j].is_discrete:
+                v = select_mv(v, self.tables[j], i0[:, j])
             else:
-                v = select_mv(v, self.tables[j], a0, i1[:, j], w[:, j])
+                v = select_mv(v, self.tables[j], i0[:, j], w[:, j])
         return v
 
 

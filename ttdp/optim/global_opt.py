@@ -3,8 +3,8 @@
 A heuristic for large TTs: it runs the TTGO search over all axes with the wide :data:`GLOBAL`
 beam and refinement, and every reported value is an exact TT entry, so ``global_max`` is always
 a lower bound of the true maximum (``global_min`` an upper bound of the true minimum). It is
-exact whenever ``config.k`` covers every assignment of the head axes (all axes but the
-enumerated tail), e.g. for any TT with at most ``k * tail`` entries.
+exact when the TT has at most ``config.tail`` entries (it is then enumerated) and whenever
+``config.k`` is at least the product of the sizes of the axes before the enumerated tail.
 """
 
 from __future__ import annotations

@@ -224,7 +224,8 @@ class TCIState:
         if hint is not None and hint[0] == ("c" if start_cols else "r"):
             start = _pos_from_pairs(hint[1], rr if start_cols else nl)
             start = start[~torch.isin(start, taken)][:cap]
-        extra = self._random_lines(max(1, cap - start.numel()), size, torch.cat([taken, start]))
+        want = cap + (cap + 1) // 2  # a few more lines than pivots: some argmax lines coincide
+        extra = self._random_lines(max(1, want - start.numel()), size, torch.cat([taken, start]))
         start = torch.cat([start, extra])
         if start_cols:
             vs, es = self._cols(b, start // rr, start % rr, g)

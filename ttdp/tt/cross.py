@@ -363,7 +363,6 @@ class _Run:
         if scale is None:  # zero on every sample, twice: the zero tensor
             self.state.T = [torch.zeros(1, n, 1, dtype=self.dtype, device=self.device)
                             for n in self.grid.shape]
-            self.state.evaluate_fibers = None  # type: ignore[assignment]
             self.cores = list(self.state.T)
             self.error = 0.0
             self.history.append((0, self.ev.evaluations, 0.0, 1))
@@ -394,9 +393,10 @@ class _Run:
             for b in bonds:
                 k = state.visit(b, blocks[b], tol, cfg.max_rank)
                 added += k
-                blocks[b] = min(2 * blocks[b], cfg.max_block) if k >= blocks[b] else max(
-                    cfg.kick_rank, k
-                )
+                if k >= blocks[b]:
+                    blocks[b] = min(2 * blocks[b], cfg.max_block)
+                elif k == 0:
+                    blocks[b] = max(cfg.kick_rank, blocks[b] // 2)
             self.sweeps += 1
             forward = not forward
             if added == 0:

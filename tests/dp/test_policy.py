@@ -1,0 +1,77 @@
+"""Policy: argmax of the advantage TT for single states and batches; dtype/device follow the
+inputs; loading from a solution file; agreement with brute force over the action grid."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from dp_helpers import tiny_solutions
+from ttdp.dp import Policy
+from ttdp.tt import Grid
+
+
+def all_actions(grid: Grid) -> torch.Tensor:
+    idx = torch.cartesian_prod(*[torch.arange(n) for n in grid.shape]).reshape(-1, grid.d)
+    return grid.values(idx)
+
+
+@pytest.mark.parametrize("name", ["pendulum", "hybrid_toy"])
+def test_policy_is_near_brute_force_argmax(name):
+    """At random states, A(s, pi(s)) is within 1e-6 (relative to the spread of A(s, .)) of
+    the best A(s, a) over every action node."""
+    prob, _, sol, _ = tiny_solutions(name)
+    pol = Policy(sol)
+    g = torch.Generator().manual_seed(0)
+    lo = torch.tensor([a.lo for a in prob.state_grid.axes], dtype=torch.float64)
+    hi = torch.tensor([a.hi for a in prob.state_grid.axes], dtype=torch.float64)
+    s = lo + (hi - lo) * torch.rand(64, prob.n_state, generator=g, dtype=torch.float64)
+    act = pol.act(s)
+    acts = all_actions(prob.action_grid)
+    n, k = s.shape[0], acts.shape[0]
+    q = pol.advantage(s.repeat_interleave(k, 0), acts.repeat(n, 1)).view(n, k)
+    got = pol.advantage(s, act)
+    spread = (q.max(1).values - q.min(1).values).clamp(min=1e-12)
+    assert bool(((q.max(1).values - got) / spread <= 1e-6).all())
+
+
+def test_single_state_and_batch_agree():
+    _, _, sol, _ = tiny_solutions("hybrid_toy")
+    pol = Policy(sol)
+    s = torch.tensor([[0.3, -0.7], [-0.9, 0.2], [0.0, 0.0]], dtype=torch.float64)
+    batch = pol.act(s)
+    assert batch.shape == (3, 2)
+    for i in range(3):
+        one = pol.act(s[i])
+        assert one.shape == (2,) and torch.equal(one, batch[i])
+    assert set(batch[:, 0].tolist()) <= {0.0, 1.0, 2.0, 3.0}
+
+
+def test_dtype_follows_input_and_file_round_trip(tmp_path):
+    _, _, sol, _ = tiny_solutions("pendulum")
+    sol.save(tmp_path / "p.ttdp")
+    pol = Policy.load(tmp_path / "p.ttdp")
+    s = torch.tensor([[3.0, 0.5], [0.1, -1.0]], dtype=torch.float64)
+    a64 = pol.act(s)
+    a32 = pol.act(s.float())
+    assert a32.dtype == torch.float32 and a64.dtype == torch.float64
+    assert torch.allclose(a32.double(), a64, atol=1e-4 * sol.problem["action_grid"]["axes"][0]["nodes"][-1])
+    assert torch.equal(a64, Policy(sol).act(s))
+
+
+def test_bad_states():
+    _, _, sol, _ = tiny_solutions("pendulum")
+    pol = Policy(sol)
+    with pytest.raises(ValueError, match="states"):
+        pol.act(torch.zeros(4, 3, dtype=torch.float64))
+    with pytest.raises(ValueError, match="non-finite"):
+        pol.act(torch.tensor([[float("nan"), 0.0]], dtype=torch.float64))
+    with pytest.raises(TypeError, match="solution"):
+        Policy("file.ttdp")
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_device_follows_input():
+    _, _, sol, _ = tiny_solutions("pendulum")
+    s = torch.tensor([[3.0, 0.5]], dtype=torch.float64, device="cuda")
+    assert Policy(sol).act(s).device.type == "cuda"

@@ -1,0 +1,123 @@
+"""The TT solver against dense value iteration on the same grids, stop reasons, errors.
+
+Tolerances (tiny presets): relative L2 error of the TT value function against converged dense
+value iteration on the grid below 3%; closed-loop success of the TT policy from 200 seeded
+random starts at least the dense policy's minus 5 points.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from dp_helpers import success_rates, tiny_solutions
+from ttdp.dp import (
+    NonFiniteError,
+    Problem,
+    SolverConfig,
+    StopReason,
+    solve,
+)
+from ttdp.systems import pendulum
+
+REL_L2_MAX = 0.03
+SUCCESS_SLACK = 0.05
+
+
+@pytest.mark.parametrize("name", ["pendulum", "point_mass", "hybrid_toy"])
+def test_value_matches_dense(name):
+    prob, pr, sol, dense = tiny_solutions(name)
+    v = sol.values_on_grid()
+    err = float((v - dense.values).norm() / dense.values.norm())
+    assert err < REL_L2_MAX, f"{name}: relative L2 error {err:.4f}"
+    assert sol.stop_reason is StopReason.CONVERGED
+
+
+@pytest.mark.parametrize("name", ["pendulum", "point_mass", "hybrid_toy"])
+def test_policy_success_close_to_dense(name):
+    tt_rate, dense_rate = success_rates(name)
+    assert tt_rate >= dense_rate - SUCCESS_SLACK, f"{name}: TT {tt_rate:.3f}, dense {dense_rate:.3f}"
+    assert dense_rate > 0.5  # the reference itself must solve the task
+
+
+def test_history_records_every_phase():
+    _, _, sol, _ = tiny_solutions("pendulum")
+    assert len(sol.history) == sol.iterations
+    for rec in sol.history:
+        assert set(rec.evaluations) >= {"policy", "value", "advantage"}
+        assert rec.evaluations["value"] > 0 and rec.evaluations["advantage"] > 0
+        assert rec.evaluations["policy"] > 0
+        assert rec.ranks_v[0] == rec.ranks_v[-1] == 1
+        assert rec.total_seconds >= sum(rec.seconds[p] for p in ("policy", "value", "advantage")) * 0.99
+    assert sol.history[0].delta == float("inf")
+    assert sol.history[-1].delta <= sol.config.delta_max
+
+
+def small_pendulum(**kw):
+    return pendulum.make_problem("tiny", n_theta=12, n_omega=11, n_torque=5, **kw)
+
+
+SMALL = SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=12, max_rank_a=12, n_v=2,
+                     max_iterations=3, delta_max=0.0)
+
+
+def test_stops_at_max_iterations_and_on_callback():
+    prob = small_pendulum()
+    sol = solve(prob, SMALL)
+    assert sol.stop_reason is StopReason.MAX_ITERATIONS and sol.iterations == 3
+    seen = []
+    sol = solve(prob, SMALL, callback=lambda r: seen.append(r.iteration) or r.iteration == 2)
+    assert sol.stop_reason is StopReason.CALLBACK and sol.iterations == 2 and seen == [1, 2]
+
+
+def test_variable_order_changes_ranks_not_values():
+    prob = small_pendulum()
+    a = solve(prob, SMALL)
+    b = solve(prob.with_order(state_order=(1, 0)), SMALL)
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert b.V.grid.names == ("omega", "theta")
+    assert float((va - vb).norm() / va.norm()) < 1e-3
+
+
+def test_reward_scaling_dt_scales_value():
+    prob = small_pendulum()
+    a = solve(prob, SMALL)
+    b = solve(prob, SMALL.replace(reward_scaling="dt"))
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert float((vb - prob.dt * va).norm() / vb.norm()) < 1e-3
+
+
+def test_nan_reward_during_solve_is_named():
+    base = small_pendulum()
+
+    def reward(s, a):
+        r = base.reward(s, a)
+        return torch.where((s[:, 1] > 7.0) & (a[:, 0] > 4.0), torch.nan, r)
+
+    prob = Problem("nan_pendulum", base.state_grid, base.action_grid, base.step, reward,
+                   base.gamma, base.dt, base.project, validate=False)
+    with pytest.raises(NonFiniteError, match="reward is nan"):
+        solve(prob, SMALL)
+
+
+def test_bad_arguments():
+    prob = small_pendulum()
+    with pytest.raises(TypeError, match="config"):
+        solve(prob, {"eps_v": 1e-3})
+    with pytest.raises(TypeError, match="problem"):
+        solve("pendulum", SMALL)
+    with pytest.raises(ValueError, match="initial_v"):
+        solve(prob, SMALL, initial_v=tiny_solutions("hybrid_toy")[2].V)
+    with pytest.raises(ValueError, match="alpha"):
+        SolverConfig(alpha=0.0)
+    with pytest.raises(ValueError, match="reward_scaling"):
+        SolverConfig(reward_scaling="dx")
+
+
+def test_alpha_blending_converges_to_same_value():
+    prob = small_pendulum()
+    cfg = SMALL.replace(max_iterations=40, delta_max=1e-6)
+    a = solve(prob, cfg)
+    b = solve(prob, cfg.replace(alpha=0.7))
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert float((va - vb).norm() / va.norm()) < 1e-2

@@ -1,0 +1,288 @@
+"""The ``ttdp`` command: train, evaluate, simulate, run the paper's experiments, benchmark.
+
+Torch and the library are imported inside the command handlers, so ``ttdp --help`` is fast.
+Exit codes: 0 success, 1 a run directory or file is missing or corrupt (one-line message),
+2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+
+PRESETS = ("tiny", "quick", "paper")
+DTYPES = ("float64", "float32")
+
+
+def _err(msg: str) -> None:
+    print(f"ttdp: error: {msg}", file=sys.stderr)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="ttdp",
+        description="Tensor-train dynamic programming for hybrid robot control (planar pushing).",
+    )
+    ap.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    t = sub.add_parser("train", help="train a policy by TT value iteration")
+    t.add_argument("system", choices=["pusher"], help="the control problem")
+    t.add_argument("--preset", choices=PRESETS, default="quick", help="training preset")
+    t.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory")
+    t.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    t.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
+    t.add_argument("--dtype", choices=DTYPES, default=None, help="float dtype of the TTs")
+    t.add_argument("--iterations", type=_positive_int, default=None,
+                   help="override the preset's maximum number of iterations")
+    t.add_argument("--eval-every", type=_nonneg_int, default=None,
+                   help="periodic evaluation every N iterations (0: never)")
+    t.add_argument("--eval-episodes", type=_positive_int, default=None,
+                   help="episodes of the periodic evaluation")
+    t.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    e = sub.add_parser("evaluate", help="closed-loop success rates from seeded starts")
+    e.add_argument("run", metavar="RUN_DIR")
+    e.add_argument("--episodes", type=_positive_int, default=1000)
+    e.add_argument("--set", dest="which", choices=["central", "full"], default="full")
+    e.add_argument("--seed", type=int, default=None,
+                   help="seed of the initial states (default: the set's fixed seed)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+
+    s = sub.add_parser("simulate", help="one closed-loop episode, drawn to PNG and/or GIF")
+    s.add_argument("run", metavar="RUN_DIR")
+    s.add_argument("--init", nargs=3, type=float, metavar=("X", "Y", "THETA"), required=True,
+                   help="initial block pose [m, m, rad]")
+    s.add_argument("--weight", action="store_true", help="off-centre added weight (spec 7b)")
+    s.add_argument("--disturb", action="store_true", help="mid-run disturbance (spec 7c)")
+    s.add_argument("--seconds", type=float, default=50.0, help="episode length [s]")
+    s.add_argument("--gif", default=None, help="write an animation here")
+    s.add_argument("--png", default=None, help="write a trajectory figure here")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+
+    x = sub.add_parser("experiments", help="the paper's results in simulation (report + figures)")
+    x.add_argument("run", metavar="RUN_DIR")
+    x.add_argument("--out", required=True, metavar="DIR")
+    x.add_argument("--episodes", type=_positive_int, default=1000)
+
+    b = sub.add_parser("bench", help="time per iteration, policy latency and memory of a run")
+    b.add_argument("run", metavar="RUN_DIR", nargs="?", default=None,
+                   help="a trained run (default: train the tiny preset in a temporary dir)")
+    b.add_argument("--json", action="store_true")
+    return ap
+
+
+# --------------------------------------------------------------------------------------------
+def _progress_line(rec, cap: int, t_start: float, done_before: int) -> str:
+    from .runs import format_eta
+
+    k = rec.iteration
+    ran = k - done_before
+    per_it = (time.perf_counter() - t_start) / max(ran, 1)
+    eta = format_eta(per_it * max(cap - k, 0))
+    evals = sum(rec.evaluations.values())
+    return (
+        f"[it {k:3d}/{cap}] delta {rec.delta:9.3e}  rank V {max(rec.ranks_v):3d}  "
+        f"rank A {max(rec.ranks_a):3d}  evals {evals:>10,d}  {rec.total_seconds:6.1f} s/it  "
+        f"ETA <= {eta}"
+    )
+
+
+def _cmd_train(a: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .presets import get_train_preset
+    from .runs import read_history, read_run, train
+
+    preset = get_train_preset(a.preset)
+    changes: dict = {}
+    if a.device is not None:
+        import torch
+
+        try:
+            torch.empty(0, device=a.device)
+        except (RuntimeError, AssertionError) as exc:
+            _err(f"argument --device: {a.device!r} is not available ({str(exc).splitlines()[0]})")
+            return 2
+        changes["device"] = a.device
+    if a.dtype is not None:
+        changes["dtype"] = a.dtype
+    if a.iterations is not None:
+        changes["max_iterations"] = a.iterations
+    if changes:
+        preset = preset.with_solver(**changes)
+    if a.eval_every is not None:
+        preset = dataclasses.replace(preset, eval_every=a.eval_every)
+    if a.eval_episodes is not None:
+        preset = dataclasses.replace(preset, eval_episodes=a.eval_episodes)
+    done_before = 0
+    if a.resume:
+        done_before = len(read_history(read_run(a.out))["iterations"])
+    t_start = time.perf_counter()
+
+    def on_it(rec, cap):
+        if not a.quiet:
+            print(_progress_line(rec, cap, t_start, done_before), flush=True)
+
+    def on_ev(ev):
+        if not a.quiet:
+            print(
+                f"          eval after it {ev.iteration}: success {100 * ev.success_rate:.1f}%  "
+                f"strict {100 * ev.strict_success_rate:.1f}%  left domain "
+                f"{100 * ev.left_domain_rate:.1f}%  ({ev.episodes} episodes, {ev.seconds:.1f} s)",
+                flush=True,
+            )
+
+    if not a.quiet:
+        g = preset.grids
+        print(f"training pusher, preset {preset.name!r}: state grid {g.state.shape}, action grid "
+              f"{g.action.shape}, up to {preset.solver.max_iterations} iterations -> {a.out}",
+              flush=True)
+    sol = train(a.out, preset, resume=a.resume, on_iteration=on_it, on_evaluation=on_ev)
+    if not a.quiet:
+        print(f"done: {sol.iterations} iterations, stop reason {sol.stop_reason.value}, "
+              f"{time.perf_counter() - t_start:.1f} s; solution in {a.out}/solution.pt")
+    return 0
+
+
+def _metrics_dict(res) -> dict:
+    d = res.metrics.as_dict()
+    d["episodes_left_domain"] = int(res.left_domain.sum())
+    return d
+
+
+def _cmd_evaluate(a: argparse.Namespace) -> int:
+    from .runs import evaluate_policy, load_policy
+
+    policy, run = load_policy(a.run)
+    t0 = time.perf_counter()
+    res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed)
+    d = {"run": str(run.path), "preset": run.preset.name, "set": a.which, "seed": a.seed,
+         **_metrics_dict(res), "seconds": time.perf_counter() - t0}
+    if a.json:
+        print(json.dumps(_finite(d)))
+        return 0
+    print(f"{d['n']} episodes, set {a.which!r}, preset {run.preset.name!r} ({d['seconds']:.1f} s)")
+    print(f"  success (primary: |x|,|y| <= 3 cm, |theta| <= 15 deg): "
+          f"{100 * d['success_rate']:.1f}%")
+    print(f"  success (strict: ||(x,y)|| <= 2 cm, |theta| <= 0.1 rad): "
+          f"{100 * d['strict_success_rate']:.1f}%")
+    print(f"  final position error: median {100 * d['position_error_median']:.2f} cm, "
+          f"p95 {100 * d['position_error_p95']:.2f} cm")
+    print(f"  final angle error: median {d['theta_error_median']:.3f} rad, "
+          f"p95 {d['theta_error_p95']:.3f} rad")
+    print(f"  time to reach: median {d['entry_time_median']:.1f} s, "
+          f"p95 {d['entry_time_p95']:.1f} s")
+    print(f"  left the domain: {d['episodes_left_domain']} episodes")
+    return 0
+
+
+def _finite(d: dict) -> dict:
+    import math
+
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def _cmd_simulate(a: argparse.Namespace) -> int:
+    from .experiments import simulate_episode
+    from .runs import load_policy
+
+    policy, run = load_policy(a.run)
+    out = simulate_episode(policy, run.preset, tuple(a.init), weight=a.weight, disturb=a.disturb,
+                           seconds=a.seconds, gif=a.gif, png=a.png)
+    if a.json:
+        print(json.dumps(_finite(out)))
+    else:
+        print(f"final error: x {100 * out['x_err']:.2f} cm, y {100 * out['y_err']:.2f} cm, "
+              f"theta {out['theta_err']:.3f} rad; success {out['success']}; face switches "
+              f"{out['switches']}")
+        for k in ("png", "gif"):
+            if out.get(k):
+                print(f"wrote {out[k]}")
+    return 0
+
+
+def _cmd_experiments(a: argparse.Namespace) -> int:
+    from .experiments import run_experiments
+    from .runs import load_policy
+
+    policy, run = load_policy(a.run)
+    report = run_experiments(policy, run, a.out, episodes=a.episodes)
+    print(report.markdown)
+    print(f"wrote {report.path}")
+    return 0
+
+
+def _cmd_bench(a: argparse.Namespace) -> int:
+    from .experiments import bench_run
+
+    rep = bench_run(a.run)
+    if a.json:
+        print(json.dumps(_finite(rep)))
+    else:
+        for k, v in rep.items():
+            print(f"{k:32s} {v}")
+    return 0
+
+
+_COMMANDS = {
+    "train": _cmd_train,
+    "evaluate": _cmd_evaluate,
+    "simulate": _cmd_simulate,
+    "experiments": _cmd_experiments,
+    "bench": _cmd_bench,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ttdp`` command; returns the exit code."""
+    ap = _parser()
+    a = ap.parse_args(argv)
+    if a.version:
+        from . import __version__
+
+        print(__version__)
+        return 0
+    if a.command is None:
+        ap.print_help()
+        return 2
+    from .runs import RunError
+
+    try:
+        return _COMMANDS[a.command](a)
+    except RunError as exc:
+        _err(str(exc))
+        return 1
+    except KeyboardInterrupt:
+        _err("interrupted (the last finished iteration is in the checkpoint; use --resume)")
+        return 130
+    except (ValueError, TypeError, OSError) as exc:
+        _err(f"{type(exc).__name__}: {exc}".splitlines()[0])
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

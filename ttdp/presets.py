@@ -1,0 +1,110 @@
+"""Named training presets of the pushing task: ``tiny``, ``quick`` and ``paper``.
+
+A preset fixes everything a training run depends on: the grids, the model parameters (and
+so the reward), the discount, the solver configuration and the periodic evaluation.
+``ttdp train pusher --preset NAME`` maps one-to-one onto :data:`TRAIN_PRESETS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .dp.config import SolverConfig
+from .dp.problem import Problem, RewardScaling
+from .optim import TTGOConfig
+from .systems.pusher_slider.grids import PAPER_GRID, QUICK_GRID, TINY_GRID, PusherSliderGrids
+from .systems.pusher_slider.params import PAPER, PusherSliderParams
+from .systems.pusher_slider.task import DISCOUNT, make_problem
+
+__all__ = ["PusherTrainPreset", "TRAIN_PRESETS", "get_train_preset"]
+
+
+@dataclass(frozen=True)
+class PusherTrainPreset:
+    """Everything a pushing training run depends on.
+
+    Attributes:
+        name: preset name.
+        grids: state and action grids.
+        params: model parameters (nominal model; reward mode inside).
+        gamma: per-step discount.
+        solver: solver configuration.
+        eval_every: run the periodic closed-loop evaluation every this many iterations.
+        eval_episodes: episodes of the periodic evaluation (seeded starts, full domain).
+        description: one line for ``--help`` and reports.
+    """
+
+    name: str
+    grids: PusherSliderGrids
+    params: PusherSliderParams
+    gamma: float
+    solver: SolverConfig
+    eval_every: int
+    eval_episodes: int
+    description: str
+
+    def problem(self) -> Problem:
+        """The :class:`~ttdp.dp.Problem` of this preset."""
+        return make_problem(self.grids, self.params, gamma=self.gamma)
+
+    def with_solver(self, **changes: object) -> PusherTrainPreset:
+        """A copy whose solver configuration has some fields changed."""
+        return replace(self, solver=self.solver.replace(**changes))
+
+
+_TTGO = TTGOConfig(k=10)
+
+TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
+    "tiny": PusherTrainPreset(
+        name="tiny",
+        grids=TINY_GRID,
+        params=PAPER,
+        gamma=DISCOUNT,
+        solver=SolverConfig(
+            eps_v=1e-2, eps_a=1e-2, max_rank_v=12, max_rank_a=16, max_sweeps_v=3,
+            max_sweeps_a=3, n_v=1, delta_max=1e-3, max_iterations=4, ttgo=_TTGO,
+            reward_scaling=RewardScaling.DT, max_batch=2**15,
+        ),
+        eval_every=2,
+        eval_episodes=20,
+        description="smoke test: coarse grid, a few iterations (well under a minute)",
+    ),
+    "quick": PusherTrainPreset(
+        name="quick",
+        grids=QUICK_GRID,
+        params=PAPER,
+        gamma=DISCOUNT,
+        solver=SolverConfig(
+            eps_v=1e-3, eps_a=1e-3, max_rank_v=40, max_rank_a=60, max_sweeps_v=4,
+            max_sweeps_a=4, n_v=1, delta_max=1e-4, max_iterations=40, ttgo=_TTGO,
+            reward_scaling=RewardScaling.DT, max_batch=2**16,
+        ),
+        eval_every=5,
+        eval_episodes=100,
+        description="coarse grid that trains on a 2-core CPU in minutes",
+    ),
+    "paper": PusherTrainPreset(
+        name="paper",
+        grids=PAPER_GRID,
+        params=PAPER,
+        gamma=DISCOUNT,
+        solver=SolverConfig(
+            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, max_sweeps_v=5,
+            max_sweeps_a=5, n_v=1, delta_max=1e-4, max_iterations=100, ttgo=_TTGO,
+            reward_scaling=RewardScaling.DT, max_batch=10**5,
+        ),
+        eval_every=5,
+        eval_episodes=100,
+        description="the paper's setup: 200 nodes per continuous state axis, 50 per action axis",
+    ),
+}
+
+
+def get_train_preset(name: str) -> PusherTrainPreset:
+    """Training preset by name: ``"tiny"``, ``"quick"`` or ``"paper"``."""
+    try:
+        return TRAIN_PRESETS[name]
+    except KeyError:
+        raise ValueError(
+            f"argument 'preset': expected one of {sorted(TRAIN_PRESETS)}, got {name!r}"
+        ) from None
