@@ -37,7 +37,7 @@ def random_starts(name: str, n: int, seed: int) -> torch.Tensor:
     return x[:n]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def tiny_solutions(name: str):
     """(problem, preset, TT solution, dense solution) of a system's tiny preset."""
     mod = SYSTEMS[name]

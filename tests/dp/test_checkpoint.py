@@ -29,7 +29,7 @@ def problem(**kw):
 
 def same_tt(a, b):
     return a.shape == b.shape and a.ranks == b.ranks and all(
-        torch.equal(x, y) for x, y in zip(a.cores, b.cores)
+        torch.equal(x, y) for x, y in zip(a.cores, b.cores, strict=True)
     )
 
 

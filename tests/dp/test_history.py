@@ -13,10 +13,14 @@ from ttdp.dp import IterationRecord, history_to_csv, load_history, save_history
 
 def records():
     return [
-        IterationRecord(1, math.inf, (1, 3, 1), (1, 4, 2, 1), {"policy": 10, "value": 20, "advantage": 30},
-                        {"policy": 0.1, "value": 0.2, "advantage": 0.3}, 0.65, -1.5, 1e-4, math.nan, 2, 3),
-        IterationRecord(2, 0.25, (1, 5, 1), (1, 6, 2, 1), {"policy": 1, "value": 2, "advantage": 3},
-                        {"policy": 0.0, "value": 0.1, "advantage": 0.1}, 0.2, -1.7, 2e-4, 3e-4, 1, 1),
+        IterationRecord(1, math.inf, (1, 3, 1), (1, 4, 2, 1),
+                        {"policy": 10, "value": 20, "advantage": 30},
+                        {"policy": 0.1, "value": 0.2, "advantage": 0.3},
+                        0.65, -1.5, 1e-4, math.nan, 2, 3),
+        IterationRecord(2, 0.25, (1, 5, 1), (1, 6, 2, 1),
+                        {"policy": 1, "value": 2, "advantage": 3},
+                        {"policy": 0.0, "value": 0.1, "advantage": 0.1},
+                        0.2, -1.7, 2e-4, 3e-4, 1, 1),
     ]
 
 

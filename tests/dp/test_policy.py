@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 import torch
-
 from dp_helpers import tiny_solutions
+
 from ttdp.dp import Policy
 from ttdp.tt import Grid
 
@@ -55,7 +55,8 @@ def test_dtype_follows_input_and_file_round_trip(tmp_path):
     a64 = pol.act(s)
     a32 = pol.act(s.float())
     assert a32.dtype == torch.float32 and a64.dtype == torch.float64
-    assert torch.allclose(a32.double(), a64, atol=1e-4 * sol.problem["action_grid"]["axes"][0]["nodes"][-1])
+    u_max = sol.action_grid.axes[0].hi
+    assert torch.allclose(a32.double(), a64, atol=1e-4 * u_max)
     assert torch.equal(a64, Policy(sol).act(s))
 
 

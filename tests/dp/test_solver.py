@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import pytest
 import torch
-
 from dp_helpers import success_rates, tiny_solutions
+
 from ttdp.dp import (
     NonFiniteError,
     Problem,
@@ -36,7 +36,8 @@ def test_value_matches_dense(name):
 @pytest.mark.parametrize("name", ["pendulum", "point_mass", "hybrid_toy"])
 def test_policy_success_close_to_dense(name):
     tt_rate, dense_rate = success_rates(name)
-    assert tt_rate >= dense_rate - SUCCESS_SLACK, f"{name}: TT {tt_rate:.3f}, dense {dense_rate:.3f}"
+    msg = f"{name}: TT {tt_rate:.3f}, dense {dense_rate:.3f}"
+    assert tt_rate >= dense_rate - SUCCESS_SLACK, msg
     assert dense_rate > 0.5  # the reference itself must solve the task
 
 
@@ -48,7 +49,8 @@ def test_history_records_every_phase():
         assert rec.evaluations["value"] > 0 and rec.evaluations["advantage"] > 0
         assert rec.evaluations["policy"] > 0
         assert rec.ranks_v[0] == rec.ranks_v[-1] == 1
-        assert rec.total_seconds >= sum(rec.seconds[p] for p in ("policy", "value", "advantage")) * 0.99
+        phases = sum(rec.seconds[p] for p in ("policy", "value", "advantage"))
+        assert rec.total_seconds >= 0.99 * phases
     assert sol.history[0].delta == float("inf")
     assert sol.history[-1].delta <= sol.config.delta_max
 

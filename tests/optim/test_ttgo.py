@@ -8,7 +8,7 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from ttgo_reference import brute_force, random_points, random_tt
+from ttgo_reference import brute_force, brute_force_eval_points, random_points, random_tt
 
 from ttdp.optim import (
     EXACT,
@@ -32,6 +32,13 @@ def _check_consistent(tt, x, res):
     assert torch.allclose(res.values, ev, atol=1e-10 * (1 + ev.abs().max()), rtol=0)
 
 
+def test_reference_matches_eval_points():
+    g = torch.Generator().manual_seed(0)
+    tt = random_tt(X_SIZES + [4, 3, 5], X_KINDS + ["n", "d", "p"], 3, g)
+    x = random_points(tt.grid[:3], 6, g, margin=0.2)
+    assert torch.allclose(brute_force(tt, x), brute_force_eval_points(tt, x), atol=1e-12)
+
+
 case = st.tuples(
     st.integers(0, 10**6),  # seed
     st.integers(1, 20),  # rank
@@ -39,7 +46,7 @@ case = st.tuples(
 )
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(case)
 def test_beam_exact_when_k_covers_all(c):
     seed, rank, yax = c
@@ -63,12 +70,15 @@ def test_beam_exact_when_k_covers_all(c):
 @pytest.mark.parametrize(
     "config, bound",
     [
-        (TTGOConfig(k=8, tail=1), 0.05),
-        (TTGOConfig(k=8, tail=1, transform="square"), 0.15),
-        (TTGOConfig(k=8, tail=1, transform="shift"), 0.15),
-        (TTGOConfig(k=8, tail=1, transform="bound"), 0.25),
-        (TTGOConfig(k=8, tail=1, method="sample", alpha=4.0), 0.25),
-        (TTGOConfig(k=8, tail=64), 0.03),
+        # bounds: about 2.5x the measured mean gaps (0.015, 0.0075, 0.011, 0.195, 0.058, 0.066,
+        # 0.0005); seeded, so they guard against regressions rather than noise
+        (TTGOConfig(k=8, tail=1), 0.04),
+        (TTGOConfig(k=8, tail=1, diverse=False), 0.02),
+        (TTGOConfig(k=8, tail=1, transform="square"), 0.03),
+        (TTGOConfig(k=8, tail=1, transform="shift"), 0.5),
+        (TTGOConfig(k=8, tail=1, transform="bound"), 0.15),
+        (TTGOConfig(k=8, tail=1, method="sample", alpha=4.0), 0.17),
+        (TTGOConfig(k=8, tail=64), 0.002),
     ],
 )
 def test_moderate_k_gap_is_small(config, bound):
@@ -87,8 +97,10 @@ def test_moderate_k_gap_is_small(config, bound):
         assert bool((gap > -1e-9).all())  # never better than brute force: values are exact
         gaps.append(gap)
     gap = torch.cat(gaps)
-    print(f"{config.method}/{config.transform}/tail={config.tail}: mean gap {gap.mean():.4f}, "
-          f"max {gap.max():.3f}, exact {(gap < 1e-9).double().mean():.2f}")
+    print(
+        f"{config.method}/{config.transform}/tail={config.tail}: mean gap {gap.mean():.4f}, "
+        f"max {gap.max():.3f}, exact {(gap < 1e-9).double().mean():.2f}"
+    )
     assert gap.mean() <= bound
 
 

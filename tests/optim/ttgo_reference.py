@@ -31,7 +31,8 @@ def random_tt(
     sizes, kinds, rank: int, g: torch.Generator, *, dtype=torch.float64, nonneg: bool = False
 ) -> TT:
     """Random TT with i.i.d. normal cores (|.| if ``nonneg``) on a grid of the given axis kinds."""
-    grid = Grid.of(*[random_axis(n, k, g, f"a{i}") for i, (n, k) in enumerate(zip(sizes, kinds))])
+    pairs = enumerate(zip(sizes, kinds, strict=True))
+    grid = Grid.of(*[random_axis(n, k, g, f"a{i}") for i, (n, k) in pairs])
     d = len(sizes)
     ranks = [1] + [rank] * (d - 1) + [1]
     cores = []
@@ -61,8 +62,37 @@ def all_indices(sizes) -> torch.Tensor:
     return torch.cartesian_prod(*[torch.arange(n) for n in sizes]).reshape(-1, len(sizes))
 
 
+def dense(tt: TT) -> torch.Tensor:
+    """The full tensor by plain contraction of the cores."""
+    out = tt.cores[0][0]
+    for c in tt.cores[1:]:
+        out = torch.tensordot(out, c, dims=([-1], [0]))
+    return out[..., 0]
+
+
 def brute_force(tt: TT, x: torch.Tensor) -> torch.Tensor:
-    """``(N, prod y sizes)`` TT values at every action node for each state (eval_points)."""
+    """``(N, prod y sizes)`` TT values at every action node for each state.
+
+    The dense tensor interpolated over the cell corners of each state (Grid.locate weights);
+    independent of ttdp.optim and of eval_points (``test_reference_matches_eval_points``).
+    """
+    k = x.shape[1]
+    full = dense(tt).reshape(*tt.shape[:k], -1)
+    i0, i1, w = tt.grid[:k].locate(x.to(tt.dtype))
+    w = w.to(tt.dtype)
+    out = torch.zeros(x.shape[0], full.shape[-1], dtype=tt.dtype)
+    for corner in range(2**k):
+        bits = [(corner >> j) & 1 for j in range(k)]
+        idx = tuple(i1[:, j] if b else i0[:, j] for j, b in enumerate(bits))
+        weight = torch.ones(x.shape[0], dtype=tt.dtype)
+        for j, b in enumerate(bits):
+            weight = weight * (w[:, j] if b else 1 - w[:, j])
+        out += weight.unsqueeze(1) * full[idx]
+    return out
+
+
+def brute_force_eval_points(tt: TT, x: torch.Tensor) -> torch.Tensor:
+    """As :func:`brute_force`, through ``ttdp.tt.eval_points`` (slow; for cross-checks)."""
     k = x.shape[1]
     ygrid = tt.grid[k:]
     yv = ygrid.values(all_indices(ygrid.shape)).to(tt.dtype)

@@ -35,7 +35,13 @@ def rot(a: float) -> np.ndarray:
 
 
 def ref_local(
-    v_n: float, v_t: float, y: float, *, x_c: float, c: float, mu: float,
+    v_n: float,
+    v_t: float,
+    y: float,
+    *,
+    x_c: float,
+    c: float,
+    mu: float,
     rho_f: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[str, np.ndarray, float, float]:
     """Mode, centre velocity in the face frame, omega and p_y rate for a touching pusher.
@@ -63,8 +69,23 @@ def ref_local(
     return name, v_centre, om, p_y_dot
 
 
-def ref_step(state, action, *, a=0.06, r_p=0.005, mu=0.3, c=None, x_c=None, dt=0.025,
-             rho=(0.0, 0.0), tol=1e-9, snap=True, wrap=True, clip=True, p_x_min=-0.1):
+def ref_step(
+    state,
+    action,
+    *,
+    a=0.06,
+    r_p=0.005,
+    mu=0.3,
+    c=None,
+    x_c=None,
+    dt=0.025,
+    rho=(0.0, 0.0),
+    tol=1e-9,
+    snap=True,
+    wrap=True,
+    clip=True,
+    p_x_min=-0.1,
+):
     """One explicit-Euler step of the spec, per sample."""
     c = (2 * a) * (math.sqrt(2) + math.log(1 + math.sqrt(2))) / 6 if c is None else c
     x_c = -a if x_c is None else x_c
@@ -79,8 +100,9 @@ def ref_step(state, action, *, a=0.06, r_p=0.005, mu=0.3, c=None, x_c=None, dt=0
         pxd = 0.0
     else:
         name, sdot, om, pxd, pyd = "free", np.zeros(2), 0.0, v_n, v_t
-    out = np.array([sx + dt * sdot[0], sy + dt * sdot[1], th + dt * om, px + dt * pxd,
-                    py + dt * pyd, float(k)])
+    out = np.array(
+        [sx + dt * sdot[0], sy + dt * sdot[1], th + dt * om, px + dt * pxd, py + dt * pyd, float(k)]
+    )
     if wrap:
         out[2] = (out[2] + math.pi) % (2 * math.pi) - math.pi
     if snap:
@@ -90,8 +112,9 @@ def ref_step(state, action, *, a=0.06, r_p=0.005, mu=0.3, c=None, x_c=None, dt=0
     return out, name
 
 
-def authors_step(state, action, *, a=0.06, r_p=0.005, mu=0.3, dt=0.025, tol=5e-3,
-                 q_uses_state_px=True):
+def authors_step(
+    state, action, *, a=0.06, r_p=0.005, mu=0.3, dt=0.025, tol=5e-3, q_uses_state_px=True
+):
     """A transcription of the authors' ``pusher_slider_sys.dynamics`` for one sample.
 
     ``action`` is in our order ``(v_n, v_t, face)``. With ``q_uses_state_px`` the Q matrix uses

@@ -19,8 +19,9 @@ def test_accelerations_satisfy_lagrange_equations(dtype):
     p = CP.CartPoleParams(dt=1e-3, max_x=100.0)
     g = torch.Generator().manual_seed(0)
     n = 64
-    s = torch.stack([torch.zeros(n), torch.randn(n, generator=g), torch.rand(n, generator=g) * 6 - 3,
-                     torch.randn(n, generator=g) * 3], 1).to(dtype)
+    s = torch.stack([torch.zeros(n), torch.randn(n, generator=g),
+                     torch.rand(n, generator=g) * 6 - 3, torch.randn(n, generator=g) * 3], 1)
+    s = s.to(dtype)
     f = (torch.rand(n, 1, generator=g) * 2 - 1).to(dtype) * p.max_force
     s1 = CP.step(s, f, p)
     xdd = (s1[:, 1] - s[:, 1]) / p.dt

@@ -24,7 +24,8 @@ def test_speed_is_clipped_and_walls_clamp():
     s = torch.tensor([[0.99, 0.0]], dtype=torch.float64)
     s1 = HT.step(s, torch.tensor([[0, 5.0]], dtype=torch.float64), p)
     assert float(s1[0, 0]) == 1.0
-    s2 = HT.step(torch.zeros(1, 2, dtype=torch.float64), torch.tensor([[2, -1.0]], dtype=torch.float64), p)
+    back = torch.tensor([[2, -1.0]], dtype=torch.float64)  # negative speed clips to 0
+    s2 = HT.step(torch.zeros(1, 2, dtype=torch.float64), back, p)
     assert torch.equal(s2, torch.zeros(1, 2, dtype=torch.float64))
 
 

@@ -44,7 +44,8 @@ def test_undamped_energy_stays_bounded():
     u = torch.zeros(2, 1, dtype=torch.float64)
 
     def energy(s):
-        return 0.5 * p.mass * p.length**2 * s[:, 1] ** 2 + p.mass * p.gravity * p.length * torch.cos(s[:, 0])
+        kinetic = 0.5 * p.mass * p.length**2 * s[:, 1] ** 2
+        return kinetic + p.mass * p.gravity * p.length * torch.cos(s[:, 0])
 
     e0 = energy(s)
     worst = torch.zeros(2, dtype=torch.float64)

@@ -99,21 +99,24 @@ def test_stick_threshold():
     assert abs(float(gb[0])) < 1e-14
     gt, _ = cone_slopes(T([-y_star]), PAPER)
     assert abs(float(gt[0])) < 1e-14
-    for y, expect in [(y_star - 1e-4, Mode.STICK), (y_star + 1e-4, Mode.SLIDE_DOWN),
-                      (-(y_star - 1e-4), Mode.STICK), (-(y_star + 1e-4), Mode.SLIDE_UP)]:
+    for y, expect in [
+        (y_star - 1e-4, Mode.STICK),
+        (y_star + 1e-4, Mode.SLIDE_DOWN),
+        (-(y_star - 1e-4), Mode.STICK),
+        (-(y_star + 1e-4), Mode.SLIDE_UP),
+    ]:
         assert one([0, 0, 0, XT, y, 0], [0.1, 0.0, 0])[1] == expect
 
 
 # 4, 5 ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize(
-    "face, direction", [(0, (1, 0)), (1, (0, 1)), (2, (-1, 0)), (3, (0, -1))]
-)
+@pytest.mark.parametrize("face, direction", [(0, (1, 0)), (1, (0, 1)), (2, (-1, 0)), (3, (0, -1))])
 def test_centre_push_each_face(face, direction):
     x, m = one([0.1, -0.2, 0.0, XT, 0.0, face], [0.1, 0.0, face])
     assert m == Mode.STICK
     # at y = 0, Q = diag(1, c^2/(c^2 + x_c^2)): the block moves at exactly v_n along +x_F
-    np.testing.assert_allclose(x[:2], [0.1 + 0.0025 * direction[0], -0.2 + 0.0025 * direction[1]],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        x[:2], [0.1 + 0.0025 * direction[0], -0.2 + 0.0025 * direction[1]], atol=1e-15
+    )
     assert x[2] == 0.0 and x[3] == XT and x[4] == 0.0 and x[5] == face
 
 
@@ -121,7 +124,9 @@ def test_centre_push_each_face(face, direction):
 @pytest.mark.parametrize("theta, face", [(math.pi / 2, 0), (math.pi / 6, 1)])
 def test_rotated_block(theta, face):
     x, _ = one([0.0, 0.0, theta, XT, 0.0, face], [0.1, 0.0, face])
-    d = 0.0025 * np.array([math.cos(theta + face * math.pi / 2), math.sin(theta + face * math.pi / 2)])
+    d = 0.0025 * np.array(
+        [math.cos(theta + face * math.pi / 2), math.sin(theta + face * math.pi / 2)]
+    )
     np.testing.assert_allclose(x[:2], d, atol=1e-15)
     assert x[2] == pytest.approx(theta, abs=1e-15)
     if face == 1:  # theta = pi/6 on face 1 pushes along 120 degrees
@@ -168,8 +173,9 @@ def test_sticking_push_with_tangential_component():
     assert name == "stick"
     np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-17)
     # closed form at y = 0: v_F = (v_n, v_t c^2/(c^2+x_c^2)), omega = x_c v_t / (c^2+x_c^2)
-    np.testing.assert_allclose(x[:3], DT * np.array([0.1, 0.05 * C2 / (C2 + XC**2),
-                                                     XC * 0.05 / (C2 + XC**2)]), rtol=1e-13)
+    np.testing.assert_allclose(
+        x[:3], DT * np.array([0.1, 0.05 * C2 / (C2 + XC**2), XC * 0.05 / (C2 + XC**2)]), rtol=1e-13
+    )
     assert x[4] == 0.0
 
 
@@ -284,8 +290,9 @@ def test_rotation_equivariance():
         x0, m0 = one([0.1, -0.2, 0.0, XT, y, 1], [0.07, v_t, 1])
         x1, m1 = one([0.1, -0.2, 0.7, XT, y, 1], [0.07, v_t, 1])
         assert m0 == m1
-        np.testing.assert_allclose(x1[:2] - [0.1, -0.2], rot(0.7) @ (x0[:2] - [0.1, -0.2]),
-                                   atol=1e-16)
+        np.testing.assert_allclose(
+            x1[:2] - [0.1, -0.2], rot(0.7) @ (x0[:2] - [0.1, -0.2]), atol=1e-16
+        )
         assert x1[2] - 0.7 == pytest.approx(x0[2], abs=1e-15)
         np.testing.assert_array_equal(x1[3:], x0[3:])
 
@@ -323,8 +330,17 @@ def test_kinematic_consistency_in_sticking():
     gt, gb = cone_slopes(y, PAPER)
     v_n = 0.01 + 0.09 * torch.rand(n, generator=g, dtype=F64)
     v_t = (gb + (gt - gb) * torch.rand(n, generator=g, dtype=F64)) * v_n
-    st = torch.stack([torch.zeros(n, dtype=F64), torch.zeros(n, dtype=F64), th,
-                      torch.full((n,), XT, dtype=F64), y, k], 1)
+    st = torch.stack(
+        [
+            torch.zeros(n, dtype=F64),
+            torch.zeros(n, dtype=F64),
+            th,
+            torch.full((n,), XT, dtype=F64),
+            y,
+            k,
+        ],
+        1,
+    )
     rates, m = derivatives(st, torch.stack([v_n, v_t, k], 1), PAPER)
     assert bool((m == Mode.STICK).all())
     phi = th + k * math.pi / 2
@@ -356,27 +372,40 @@ def test_pusher_world_position():
     st = T([[0.1, 0.2, 0.0, XT, 0.01, k] for k in range(4)])
     np.testing.assert_allclose(
         pusher_world_position(st, PAPER).numpy(),
-        [[0.035, 0.21], [0.09, 0.135], [0.165, 0.19], [0.11, 0.265]], atol=1e-16)
+        [[0.035, 0.21], [0.09, 0.135], [0.165, 0.19], [0.11, 0.265]],
+        atol=1e-16,
+    )
     st = T([[0.1, 0.2, 0.3, XT, 0.01, k] for k in range(4)])
     got = pusher_world_position(st, PAPER).numpy()
     for k in range(4):
-        np.testing.assert_allclose(got[k], [0.1, 0.2] + rot(0.3 + k * math.pi / 2) @ [XT, 0.01],
-                                   atol=1e-16)
+        np.testing.assert_allclose(
+            got[k], [0.1, 0.2] + rot(0.3 + k * math.pi / 2) @ [XT, 0.01], atol=1e-16
+        )
 
 
 # 32 -----------------------------------------------------------------------------------------
 def test_ground_friction_changes_nothing():
     g = torch.Generator().manual_seed(1)
     n = 64
-    st = torch.stack([torch.rand(n, generator=g, dtype=F64) - 0.5,
-                      torch.rand(n, generator=g, dtype=F64) - 0.5,
-                      (torch.rand(n, generator=g, dtype=F64) - 0.5) * 6,
-                      torch.full((n,), XT, dtype=F64),
-                      (torch.rand(n, generator=g, dtype=F64) - 0.5) * 0.12,
-                      torch.randint(0, 4, (n,), generator=g).to(F64)], 1)
-    u = torch.stack([torch.rand(n, generator=g, dtype=F64) * 0.1,
-                     (torch.rand(n, generator=g, dtype=F64) - 0.5) * 0.2,
-                     torch.randint(0, 4, (n,), generator=g).to(F64)], 1)
+    st = torch.stack(
+        [
+            torch.rand(n, generator=g, dtype=F64) - 0.5,
+            torch.rand(n, generator=g, dtype=F64) - 0.5,
+            (torch.rand(n, generator=g, dtype=F64) - 0.5) * 6,
+            torch.full((n,), XT, dtype=F64),
+            (torch.rand(n, generator=g, dtype=F64) - 0.5) * 0.12,
+            torch.randint(0, 4, (n,), generator=g).to(F64),
+        ],
+        1,
+    )
+    u = torch.stack(
+        [
+            torch.rand(n, generator=g, dtype=F64) * 0.1,
+            (torch.rand(n, generator=g, dtype=F64) - 0.5) * 0.2,
+            torch.randint(0, 4, (n,), generator=g).to(F64),
+        ],
+        1,
+    )
     other = PAPER.replace(mu_g=0.9)
     assert other.c == PAPER.c
     torch.testing.assert_close(step(st, u, other), step(st, u, PAPER), rtol=0, atol=0)

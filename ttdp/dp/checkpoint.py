@@ -165,7 +165,8 @@ def check_compatible(
     """
     if ckpt.fingerprint != problem.fingerprint:
         mine = problem.identity()
-        diff = sorted(k for k in set(mine) | set(ckpt.problem) if mine.get(k) != ckpt.problem.get(k))
+        keys = set(mine) | set(ckpt.problem)
+        diff = sorted(k for k in keys if mine.get(k) != ckpt.problem.get(k))
         raise ProblemMismatch(
             f"the {what} belongs to problem '{ckpt.problem.get('name')}' (fingerprint "
             f"{ckpt.fingerprint}), not to '{problem.name}' ({problem.fingerprint}); differing "

@@ -90,14 +90,19 @@ class SolverConfig:
         if self.ttgo is None:
             object.__setattr__(self, "ttgo", TTGOConfig())
         if not isinstance(self.ttgo, TTGOConfig):
-            raise TypeError(f"argument 'ttgo': expected a TTGOConfig, got {type(self.ttgo).__name__}")
+            got = type(self.ttgo).__name__
+            raise TypeError(f"argument 'ttgo': expected a TTGOConfig, got {got}")
         check_int("max_batch", self.max_batch, minimum=1)
         if isinstance(self.dtype, str):
             if self.dtype not in _DTYPES:
-                raise ValueError(f"argument 'dtype': expected one of {sorted(_DTYPES)}, got {self.dtype!r}")
+                raise ValueError(
+                    f"argument 'dtype': expected one of {sorted(_DTYPES)}, got {self.dtype!r}"
+                )
             object.__setattr__(self, "dtype", _DTYPES[self.dtype])
         if self.dtype not in (torch.float32, torch.float64):
-            raise ValueError(f"argument 'dtype': expected torch.float32 or float64, got {self.dtype}")
+            raise ValueError(
+                f"argument 'dtype': expected torch.float32 or float64, got {self.dtype}"
+            )
         if self.device is not None:
             object.__setattr__(self, "device", str(torch.device(self.device)))
         check_int("seed", self.seed, minimum=0)
@@ -166,7 +171,7 @@ def _jsonable(x: Any) -> Any:
         return [_jsonable(v) for v in x]
     if isinstance(x, torch.dtype):
         return str(x).replace("torch.", "")
-    if hasattr(x, "value") and isinstance(getattr(x, "value"), (str, int)):
+    if hasattr(x, "value") and isinstance(x.value, (str, int)):
         return x.value
     if isinstance(x, (str, int, float, bool)) or x is None:
         return x

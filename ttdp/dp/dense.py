@@ -79,7 +79,9 @@ class DenseConfig:
         check_int("max_batch", self.max_batch, minimum=1)
         check_int("memory_limit", self.memory_limit, minimum=1)
         if self.dtype not in (torch.float32, torch.float64):
-            raise ValueError(f"argument 'dtype': expected torch.float32 or float64, got {self.dtype}")
+            raise ValueError(
+                f"argument 'dtype': expected torch.float32 or float64, got {self.dtype}"
+            )
 
 
 @dataclass
@@ -242,7 +244,8 @@ def dense_value_iteration(
     residual = float("inf")
     stop = DenseStopReason.MAX_ITERATIONS
     it = 0
-    for it in range(1, cfg.max_iterations + 1):
+    while it < cfg.max_iterations:
+        it += 1
         v_new = torch.empty_like(v)
         for s in range(0, s_n, chunk):
             e = min(s_n, s + chunk)

@@ -34,7 +34,8 @@ class Policy:
         self, solution: Solution, *, ttgo: Any = None, project: ProjectFn | None = None
     ) -> None:
         if not isinstance(solution, Solution):
-            raise TypeError(f"argument 'solution': expected a Solution, got {type(solution).__name__}")
+            got = type(solution).__name__
+            raise TypeError(f"argument 'solution': expected a Solution, got {got}")
         self.solution = solution
         self.ttgo = ttgo if ttgo is not None else solution.config.ttgo
         self.project = project

@@ -119,7 +119,8 @@ def check_next_states(
     if s1.shape != states.shape:
         raise ProblemError(
             f"problem '{name}': step(states {tuple(states.shape)}, actions "
-            f"{tuple(actions.shape)}) must return shape {tuple(states.shape)}, got {tuple(s1.shape)}"
+            f"{tuple(actions.shape)}) must return shape {tuple(states.shape)}, "
+            f"got {tuple(s1.shape)}"
         )
     if not bool(torch.isfinite(s1).all()):
         i = _first_bad(s1)
@@ -133,12 +134,13 @@ def check_next_states(
 def _check_order(what: str, order: Sequence[int] | None, d: int) -> tuple[int, ...]:
     if order is None:
         return tuple(range(d))
+    msg = f"argument '{what}': expected a permutation of 0..{d - 1}, got {order!r}"
     try:
         out = tuple(int(i) for i in order)
     except (TypeError, ValueError):
-        raise ProblemError(f"argument '{what}': expected a permutation of 0..{d - 1}, got {order!r}") from None
+        raise ProblemError(msg) from None
     if sorted(out) != list(range(d)):
-        raise ProblemError(f"argument '{what}': expected a permutation of 0..{d - 1}, got {order!r}")
+        raise ProblemError(msg)
     return out
 
 
@@ -191,19 +193,21 @@ class Problem:
                 raise ProblemError(f"argument '{what}': expected a callable")
         if self.project is not None and not callable(self.project):
             raise ProblemError("argument 'project': expected a callable or None")
+        bad_gamma = f"argument 'gamma': expected a number in (0, 1), got {self.gamma!r}"
         try:
             g = float(self.gamma)
         except (TypeError, ValueError):
-            raise ProblemError(f"argument 'gamma': expected a number in (0, 1), got {self.gamma!r}") from None
+            raise ProblemError(bad_gamma) from None
         if not 0.0 < g < 1.0:
-            raise ProblemError(f"argument 'gamma': expected a number in (0, 1), got {self.gamma!r}")
+            raise ProblemError(bad_gamma)
         object.__setattr__(self, "gamma", g)
+        bad_dt = f"argument 'dt': expected a finite number > 0, got {self.dt!r}"
         try:
             dt = float(self.dt)
         except (TypeError, ValueError):
-            raise ProblemError(f"argument 'dt': expected a finite number > 0, got {self.dt!r}") from None
+            raise ProblemError(bad_dt) from None
         if not (math.isfinite(dt) and dt > 0):
-            raise ProblemError(f"argument 'dt': expected a finite number > 0, got {self.dt!r}")
+            raise ProblemError(bad_dt)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(
             self, "state_order", _check_order("state_order", self.state_order, self.n_state)

@@ -8,6 +8,7 @@ from .ttgo import (
     EXACT,
     GLOBAL,
     POLICY,
+    SOLVER,
     ArgmaxResult,
     Prepared,
     TTGOConfig,
@@ -19,6 +20,7 @@ from .ttgo import (
 __all__ = [
     "TTGOConfig",
     "POLICY",
+    "SOLVER",
     "EXACT",
     "GLOBAL",
     "ArgmaxResult",

@@ -1,4 +1,4 @@
-"""Batched row-vector times selected core slice: the one kernel conditioning, beams and refinement share.
+"""Row vectors times their own core slices: the kernel shared by conditioning, beams, refinement.
 
 Each of ``B`` row vectors ``v[b]`` multiplies its own (optionally interpolated) core slice
 ``core[:, i[b], :]``. Gathering ``B`` slices and calling ``bmm`` moves ``B r r'`` numbers and runs

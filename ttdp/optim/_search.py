@@ -12,6 +12,7 @@ axis and scores the extensions by the exact moments (or bounds) of their complet
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 from ._kernels import SliceTable, select_mv
 
@@ -24,17 +25,18 @@ class HeadStep:
     Attributes:
         n: axis size.
         table: :class:`SliceTable` of the (signed) core, for extending kept beams.
-        score: ``(r, n (c + 1))`` matrix giving, per extension, ``c`` coordinates whose squared
-            norm is the mean of F^2 over its completions, then the mean of F.
-        c: number of second-moment coordinates.
+        quad: ``(r r, n)``: column ``y`` is ``vec(G[y] C C^T G[y]^T)``, so that
+            ``(v outer v) @ quad`` is the mean of F^2 over the completions of each extension
+            (one GEMM with a ``(B, n)`` result instead of a ``(B, n, c)`` temporary).
+        mean: ``(r, n)`` matrix giving, per extension, the mean of F over its completions.
         mat: ``(r, n r')`` core matrix (used by the ``bound`` transform), ``hi``/``lo``:
             ``(r',)`` bounds of the completions.
         nms: neighbours along the axis are comparable (continuous axis with ``n >= 3``).
         periodic: the axis wraps (for neighbour comparisons).
     """
 
-    def __init__(self, n, table, score, c, mat, hi, lo, nms, periodic) -> None:
-        self.n, self.table, self.score, self.c = n, table, score, c
+    def __init__(self, n, table, quad, mean, mat, hi, lo, nms, periodic) -> None:
+        self.n, self.table, self.quad, self.mean = n, table, quad, mean
         self.mat, self.hi, self.lo = mat, hi, lo
         self.nms, self.periodic = nms, periodic
 
@@ -54,7 +56,8 @@ class SearchPlan:
         """Largest temporary (elements) one state needs during the search."""
         p, most = 1, self.tail.shape[1]
         for st in self.steps:
-            width = st.mat.shape[1] if self.transform == "bound" else st.n * (st.c + 1)
+            r = st.mean.shape[0]
+            width = st.mat.shape[1] if self.transform == "bound" else r * r + 2 * st.n
             most = max(most, p * width, p * st.n * 3)
             p = min(self.k, p * st.n)
         return max(most, p * self.tail.shape[1])
@@ -73,11 +76,12 @@ def _scores(plan, st: HeadStep, v: torch.Tensor, lb) -> torch.Tensor:
     if plan.transform == "bound":
         ext = (v.reshape(b * p, r) @ st.mat).reshape(b, p, st.n, -1)
         return ext.clamp_min(0.0) @ st.hi + ext.clamp_max(0.0) @ st.lo
-    z = (v.reshape(b * p, r) @ st.score).reshape(b, p, st.n, st.c + 1)
-    ms = z[..., : st.c].square().sum(dim=-1)
+    flat = v.reshape(b * p, r)
+    ms = (flat.unsqueeze(2) * flat.unsqueeze(1)).reshape(b * p, r * r) @ st.quad
+    ms = ms.reshape(b, p, st.n)
     if plan.transform == "square":
         return ms
-    mu = z[..., st.c]
+    mu = (flat @ st.mean).reshape(b, p, st.n)
     if plan.transform == "shift":
         return mu - lb
     return ms + lb * (lb - 2.0 * mu)  # mean of (F - lb)^2
@@ -86,12 +90,10 @@ def _scores(plan, st: HeadStep, v: torch.Tensor, lb) -> torch.Tensor:
 def _priority(st: HeadStep, sc: torch.Tensor) -> torch.Tensor:
     """Rank local maxima along a continuous axis above all other extensions (then by score)."""
     if st.periodic:
-        left, right = sc.roll(1, dims=-1), sc.roll(-1, dims=-1)
+        around = F.max_pool1d(F.pad(sc, (1, 1), mode="circular"), 3, stride=1)
     else:
-        pad = torch.full_like(sc[..., :1], -torch.inf)
-        left = torch.cat([pad, sc[..., :-1]], dim=-1)
-        right = torch.cat([sc[..., 1:], pad], dim=-1)
-    peak = (sc >= left) & (sc >= right)
+        around = F.max_pool1d(sc, 3, stride=1, padding=1)  # pads with -inf
+    peak = sc >= around
     span = (sc.amax() - sc.amin()).abs() + 1.0
     return torch.where(peak, sc + span, sc)
 
@@ -126,7 +128,8 @@ def search(
     dev = left.device
     v = left.unsqueeze(1)  # (B, P, r)
     hist = torch.empty(b, 1, 0, dtype=torch.long, device=dev)
-    lb = _lower_bound(plan, left) if plan.steps and plan.transform in ("shift", "shift_square") else None
+    shifted = plan.steps and plan.transform in ("shift", "shift_square")
+    lb = _lower_bound(plan, left) if shifted else None
     rows = torch.arange(b, device=dev).unsqueeze(1)
     for j, st in enumerate(plan.steps):
         p = v.shape[1]
@@ -155,13 +158,14 @@ def make_step(core: torch.Tensor, stats, j: int, nms: bool, periodic: bool, dtyp
     """Build head step ``j`` from the float64 core and :class:`RightStats` (cast to ``dtype``)."""
     r0, n, r1 = core.shape
     cmat, svec = stats.C[j + 1], stats.s[j + 1]
-    proj = torch.cat([cmat, svec.unsqueeze(1)], dim=1)
-    score = torch.einsum("anb,bc->anc", core, proj).reshape(r0, -1)
+    half = torch.einsum("anb,bc->anc", core, cmat)
+    quad = torch.einsum("anc,enc->aen", half, half).reshape(r0 * r0, n)
+    mean = torch.einsum("anb,b->an", core, svec)
     return HeadStep(
         n=n,
         table=SliceTable(core.to(dtype)),
-        score=score.to(dtype),
-        c=cmat.shape[1],
+        quad=quad.to(dtype),
+        mean=mean.to(dtype),
         mat=core.reshape(r0, n * r1).to(dtype),
         hi=stats.hi[j + 1].to(dtype),
         lo=stats.lo[j + 1].to(dtype),

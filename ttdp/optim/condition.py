@@ -23,6 +23,8 @@ __all__ = ["Conditioned", "GivenPlan", "condition"]
 
 # Elements of the temporary per-chunk tensors (about 64 MB in float64).
 _BUDGET = 2**23
+# Up to this many states, conditioning gathers all slices at once (fewer, larger ops).
+_STACK_MAX_ROWS = 8
 
 
 class Conditioned(NamedTuple):
@@ -31,7 +33,8 @@ class Conditioned(NamedTuple):
     Attributes:
         left: ``(N, r_k)`` left vectors, dtype and device of the TT.
         cores: the ``d - k`` remaining cores (shared by the batch, not copied), the first of
-            shape ``(r_k, n, r)``: ``F(x_i, y) = left[i] @ cores[0][:, y_1] @ ... @ cores[-1][:, y_m]``.
+            shape ``(r_k, n, r)``:
+            ``F(x_i, y) = left[i] @ cores[0][:, y_1] @ ... @ cores[-1][:, y_m]``.
         grid: the grid of the remaining axes (``tt.grid[k:]``), or ``None``.
     """
 
@@ -71,6 +74,7 @@ class GivenPlan:
         axes = tt.grid.axes[:k] if k > 0 else ()
         self.axes = axes
         self.first = None
+        self._stack = None
         self.tables: list[SliceTable | None] = []
         for j, ax in enumerate(axes):
             nxt = _next_index(ax, self.device)
@@ -89,7 +93,7 @@ class GivenPlan:
         # Uniform continuous columns follow Axis.locate's formula; discrete and non-uniform
         # columns get neutral parameters here (u = 0) and are overwritten below.
         lo, h, cmin, cmax, nn, imax, chk_lo, chk_hi = [], [], [], [], [], [], [], []
-        for a, kind in zip(axes, kinds):
+        for a, kind in zip(axes, kinds, strict=True):
             if kind != "u":
                 lo.append(0.0), h.append(1.0), cmin.append(0.0), cmax.append(0.0)
                 nn.append(1), imax.append(0), chk_lo.append(-inf), chk_hi.append(inf)
@@ -115,7 +119,8 @@ class GivenPlan:
             width = max(axes[j].n for j in self._disc)
             pad = [list(axes[j].nodes) + [inf] * (width - axes[j].n) for j in self._disc]
             self._dnodes = tens(pad)  # (kd, width), padding never nearest
-            self._dtol = tens([1e-6 * max(1.0, max(abs(v) for v in axes[j].nodes)) for j in self._disc])
+            tol = [1e-6 * max(1.0, max(abs(v) for v in axes[j].nodes)) for j in self._disc]
+            self._dtol = tens(tol)
 
     def chunk(self) -> int:
         """Most states whose conditioning temporaries fit the element budget."""
@@ -165,6 +170,25 @@ class GivenPlan:
             i0[:, j], w[:, j] = a, c
         return i0, w
 
+    def _stacked(self):
+        """Pair slices of axes 1..k-1, zero-padded to the largest rank and stacked:
+        ``(sum n_j, R, 2 R)`` plus each axis's row offset (built on first use)."""
+        if self._stack is None:
+            rmax = max(t.r for t in self.tables[1:])
+            rmax = max(rmax, max(t.perm.shape[2] for t in self.tables[1:]))
+            blocks = []
+            for t in self.tables[1:]:
+                n, r, r1 = t.perm.shape
+                nxt = t.nxt if t.nxt is not None else torch.arange(n, device=self.device)
+                z = torch.zeros(n, rmax, 2 * rmax, dtype=self.dtype, device=self.device)
+                z[:, :r, :r1] = t.perm
+                z[:, :r, rmax : rmax + r1] = t.perm[nxt]
+                blocks.append(z)
+            sizes = [t.n for t in self.tables[1:]]
+            offsets = torch.tensor([0, *sizes[:-1]], device=self.device).cumsum(0)
+            self._stack = (torch.cat(blocks), offsets, rmax)
+        return self._stack
+
     def left(self, x: torch.Tensor) -> torch.Tensor:
         """Left vectors for states ``x``: ``(N, k)`` float (finite, validated) -> ``(N, r_k)``."""
         n = x.shape[0]
@@ -175,6 +199,18 @@ class GivenPlan:
         v = self.first.index_select(0, a0)
         if self._nxt0 is not None:
             v = torch.lerp(v, self.first.index_select(0, self._nxt0[a0]), w[:, :1])
+        if self.k == 1:
+            return v
+        if n <= _STACK_MAX_ROWS:
+            # Few states: per-op overhead dominates, so gather and interpolate the slices of all
+            # axes at once (discrete axes have w = 0) and chain k - 1 small matmuls.
+            stack, offsets, rmax = self._stacked()
+            pairs = stack[i0[:, 1:] + offsets]  # (n, k-1, R, 2R)
+            sl = torch.lerp(pairs[..., :rmax], pairs[..., rmax:], w[:, 1:, None, None])
+            out = torch.nn.functional.pad(v, (0, rmax - v.shape[1])).unsqueeze(1)
+            for j in range(self.k - 1):
+                out = torch.bmm(out, sl[:, j])
+            return out[:, 0, : self.r_out]
         for j in range(1, self.k):
             if self.axes[j].is_discrete:
                 v = select_mv(v, self.tables[j], i0[:, j])
@@ -186,7 +222,9 @@ class GivenPlan:
 def check_given(given: object, k: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """Validate ``given`` as ``(N, k)`` finite floats and move it to ``dtype``/``device``."""
     if not isinstance(given, torch.Tensor):
-        raise TTGOError(f"argument 'given': expected a (N, {k}) float tensor, got {type(given).__name__}")
+        raise TTGOError(
+            f"argument 'given': expected a (N, {k}) float tensor, got {type(given).__name__}"
+        )
     if given.ndim != 2 or given.shape[1] != k:
         raise TTGOError(
             f"argument 'given': expected shape (N, {k}) (one column per conditioned axis), "
@@ -197,7 +235,8 @@ def check_given(given: object, k: int, dtype: torch.dtype, device: torch.device)
     if given.numel() and not bool(torch.isfinite(given).all()):
         row, col = (int(t) for t in (~torch.isfinite(given)).nonzero()[0])
         raise TTGOError(
-            f"argument 'given': non-finite value {given[row, col].item()} at row {row}, column {col}"
+            f"argument 'given': non-finite value {given[row, col].item()} at row {row}, "
+            f"column {col}"
         )
     return given.to(device=device, dtype=dtype)
 
@@ -236,7 +275,8 @@ def condition(
     x = check_given(given, k, tt.dtype, tt.device)
     plan = GivenPlan(tt, k, out_of_range)
     step = min(max_batch, plan.chunk())
-    left = torch.cat([plan.left(x[s : s + step]) for s in range(0, x.shape[0], step)]) if len(x) else (
-        torch.empty(0, tt.ranks[k], dtype=tt.dtype, device=tt.device)
-    )
+    if len(x):
+        left = torch.cat([plan.left(x[s : s + step]) for s in range(0, x.shape[0], step)])
+    else:
+        left = torch.empty(0, tt.ranks[k], dtype=tt.dtype, device=tt.device)
     return Conditioned(left, list(tt.cores[k:]), tt.grid[k:] if tt.grid is not None else None)

@@ -1,4 +1,4 @@
-"""Unconditioned global maximum / minimum of a whole TT (value and location), for bounds and scaling.
+"""Unconditioned global maximum / minimum of a whole TT (value and location), for bounds/scaling.
 
 A heuristic for large TTs: it runs the TTGO search over all axes with the wide :data:`GLOBAL`
 beam and refinement, and every reported value is an exact TT entry, so ``global_max`` is always

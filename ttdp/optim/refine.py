@@ -59,24 +59,24 @@ def coordinate_ascent(
     b, m = indices.shape
     y = indices.clone()
     val = values
-    for _ in range(sweeps):
+    for sweep in range(sweeps):
         rho = [None] * m
         rho[m - 1] = torch.ones(b, 1, dtype=left.dtype, device=left.device)
         for j in range(m - 1, 0, -1):
             rho[j - 1] = select_mv(rho[j], plan.bwd[j], y[:, j])
-        before = y.clone()
+        check = sweep < sweeps - 1
+        before = y.clone() if check else None
         v = left
         for j in range(m):
             if j in plan.axes:
                 n, r1 = plan.sizes[j], plan.ranks[j]
                 line = torch.bmm((v @ plan.mats[j]).reshape(b, n, r1), rho[j].unsqueeze(2))
-                line = line.squeeze(2)
-                cur = line.gather(1, y[:, j : j + 1]).squeeze(1)
-                best, arg = line.max(dim=1)
-                y[:, j] = torch.where(best > cur, arg, y[:, j])
+                # The line contains the current node, so its argmax is never worse (ties and
+                # rounding are settled by the final comparison below).
+                y[:, j] = line.squeeze(2).argmax(dim=1)
             v = select_mv(v, plan.fwd[j], y[:, j])
         val = v[:, 0]
-        if bool((y == before).all()):
+        if check and bool((y == before).all()):
             break
     keep = val >= values
     return torch.where(keep.unsqueeze(1), y, indices), torch.where(keep, val, values)

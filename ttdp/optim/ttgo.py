@@ -29,6 +29,7 @@ from .refine import RefinePlan, coordinate_ascent
 __all__ = [
     "TTGOConfig",
     "POLICY",
+    "SOLVER",
     "EXACT",
     "GLOBAL",
     "ArgmaxResult",
@@ -122,10 +123,14 @@ class TTGOConfig:
             raise _bad("out_of_range", "'clamp' or 'raise'", self.out_of_range)
 
 
-#: Default for policies and solver sweeps: beam of 10 with the shifted-square transform.
+#: Default, for policies (lowest latency): beam of 10 with the shifted-square transform.
 POLICY = TTGOConfig()
-#: Exhaustive search (brute force through the tail GEMM) for action spaces up to 2**20.
-EXACT = TTGOConfig(tail=2**20)
+#: For solver sweeps over large batches: POLICY plus one sweep of coordinate refinement
+#: (about 8x smaller mean gap for about 1.3-1.5x the time in benchmarks/bench_ttgo.py).
+SOLVER = TTGOConfig(refine=1)
+#: Exhaustive search (brute force: one GEMM with the precomputed (r, prod sizes) action matrix)
+#: for action spaces of up to 2**16 combinations.
+EXACT = TTGOConfig(tail=2**16)
 #: Unconditioned global max/min: wide beam, long exact tail, refinement over all axes.
 GLOBAL = TTGOConfig(k=512, tail=4096, refine=4, refine_discrete=True)
 
@@ -171,15 +176,22 @@ class Prepared:
         steps = []
         for j in range(t):
             cont = axes is not None and not axes[j].is_discrete
-            steps.append(
-                make_step(ycores[j], stats, j, cont and sizes[j] >= 3, cont and axes[j].periodic, dt)
-            )
+            nms, periodic = cont and sizes[j] >= 3, cont and axes[j].periodic
+            steps.append(make_step(ycores[j], stats, j, nms, periodic, dt))
         tail = suffix_matrix(ycores[t:]).to(dt)
         decode = unravel_table(sizes[t:], dev)
         stats0 = torch.cat([stats.C[0], stats.s[0].unsqueeze(1)], dim=1).to(dt)
         self.search = SearchPlan(
-            steps, tail, decode, stats0, config.method, config.k, config.transform,
-            float(config.shift_sigmas), float(config.alpha), config.diverse,
+            steps,
+            tail,
+            decode,
+            stats0,
+            config.method,
+            config.k,
+            config.transform,
+            float(config.shift_sigmas),
+            float(config.alpha),
+            config.diverse,
         )
         if axes is None:
             cont_axes = list(range(m))

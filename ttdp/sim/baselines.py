@@ -53,7 +53,8 @@ class CentrePushBaseline:
         align = torch.cos(phi) * goal_dir[:, :1] + torch.sin(phi) * goal_dir[:, 1:]
         cur = x[:, 5].round().long()
         best = align.argmax(dim=1)
-        keep = align.gather(1, cur[:, None]).squeeze(1) >= align.max(dim=1).values - self.switch_margin
+        best_align = align.gather(1, best[:, None]).squeeze(1)
+        keep = align.gather(1, cur[:, None]).squeeze(1) >= best_align - self.switch_margin
         face = torch.where(keep, cur, best)
 
         phi_k = phi.gather(1, face[:, None]).squeeze(1)
@@ -71,9 +72,10 @@ class CentrePushBaseline:
         v_t_free = (-x[:, 4] / p.dt).clamp(t_lo, t_hi)
         # pushing: turning the block CCW (omega > 0) needs v_t < 0 because x_c < 0
         g_t, g_b = cone_slopes(x[:, 4], p, face)
-        v_t_push = (-self.heading_gain * err * v_n)
-        v_t_push = torch.maximum(torch.minimum(v_t_push, self.cone_margin * g_t * v_n),
-                                 self.cone_margin * g_b * v_n)
+        v_t_push = -self.heading_gain * err * v_n
+        v_t_push = torch.maximum(
+            torch.minimum(v_t_push, self.cone_margin * g_t * v_n), self.cone_margin * g_b * v_n
+        )
         v_t = torch.where(touching, v_t_push, v_t_free).clamp(t_lo, t_hi)
         stop = dist <= self.stop_radius
         v_n = torch.where(stop, torch.zeros_like(v_n), v_n).clamp(v_lo, v_hi)

@@ -59,16 +59,24 @@ class PusherSliderEnv(gym.Env):
         super().__init__()
         self.params = get_params(params) if isinstance(params, str) else params
         if not isinstance(self.params, PusherSliderParams):
-            raise TypeError(f"argument 'params': expected PusherSliderParams or a preset name, got {params!r}")
+            raise TypeError(
+                f"argument 'params': expected PusherSliderParams or a preset name, got {params!r}"
+            )
         if init_set not in ("central", "full"):
             raise ValueError(f"argument 'init_set': expected 'central' or 'full', got {init_set!r}")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"argument 'render_mode': expected None or 'rgb_array', got {render_mode!r}")
+            raise ValueError(
+                f"argument 'render_mode': expected None or 'rgb_array', got {render_mode!r}"
+            )
         p = self.params
         self.init_set = init_set
-        self.max_episode_steps = episode_steps(p) if max_episode_steps is None else int(max_episode_steps)
+        self.max_episode_steps = (
+            episode_steps(p) if max_episode_steps is None else int(max_episode_steps)
+        )
         if self.max_episode_steps < 1:
-            raise ValueError(f"argument 'max_episode_steps': expected >= 1, got {max_episode_steps}")
+            raise ValueError(
+                f"argument 'max_episode_steps': expected >= 1, got {max_episode_steps}"
+            )
         self.terminate_on_success = bool(terminate_on_success)
         self.criterion = criterion
         self.render_mode = render_mode
@@ -120,7 +128,9 @@ class PusherSliderEnv(gym.Env):
         vel, face = action
         vel = np.asarray(vel, dtype=np.float64).reshape(-1)
         if vel.shape != (2,) or not np.all(np.isfinite(vel)):
-            raise ValueError(f"argument 'action': expected ([v_n, v_t], face) with finite speeds, got {action!r}")
+            raise ValueError(
+                f"argument 'action': expected ([v_n, v_t], face) with finite speeds, got {action!r}"
+            )
         f = int(face)
         if not 0 <= f <= 3:
             raise ValueError(f"argument 'action': face must be in 0..3, got {face!r}")

@@ -202,12 +202,12 @@ def _run(
         returns=returns,
         disturbed_step=disturbed,
         states=torch.stack(traj) if record else None,
-        actions=torch.stack(acts) if record and acts else (
-            torch.zeros(0, n, ACTION_DIM, dtype=dt_, device=dev) if record else None
-        ),
-        modes=torch.stack(modes) if record and modes else (
-            torch.zeros(0, n, dtype=torch.long, device=dev) if record else None
-        ),
+        actions=torch.stack(acts)
+        if record and acts
+        else (torch.zeros(0, n, ACTION_DIM, dtype=dt_, device=dev) if record else None),
+        modes=torch.stack(modes)
+        if record and modes
+        else (torch.zeros(0, n, dtype=torch.long, device=dev) if record else None),
         metrics=metrics,
     )
     return res, half_step

@@ -225,7 +225,9 @@ def make_problem(preset: str | PendulumPreset = "default", **overrides: object) 
 def _resolve(preset: str | PendulumPreset, overrides: dict) -> PendulumPreset:
     if isinstance(preset, str):
         if preset not in PRESETS:
-            raise ValueError(f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}")
+            raise ValueError(
+                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
+            )
         preset = PRESETS[preset]
     elif not isinstance(preset, PendulumPreset):
         raise TypeError(f"argument 'preset': expected a name or PendulumPreset, got {preset!r}")

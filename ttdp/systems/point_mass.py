@@ -150,7 +150,9 @@ def make_problem(preset: str | PointMassPreset = "default", **overrides: object)
     """
     if isinstance(preset, str):
         if preset not in PRESETS:
-            raise ValueError(f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}")
+            raise ValueError(
+                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
+            )
         preset = PRESETS[preset]
     elif not isinstance(preset, PointMassPreset):
         raise TypeError(f"argument 'preset': expected a name or PointMassPreset, got {preset!r}")

@@ -17,9 +17,11 @@ from .grid import Grid
 
 __all__ = ["PointCache", "Evaluator", "BudgetExhausted"]
 
-# Linear indices are exact keys while the grid has fewer than 2**62 points; beyond that keys are
-# 64-bit hashes of the multi-index, checked against the stored multi-index on every hit.
+# Linear indices are exact keys while the grid has fewer than 2**62 points; beyond that a point
+# is identified by two independent 63-bit hashes of its multi-index (a 126-bit fingerprint).
 _EXACT_LIMIT = 2**62
+_FIB = -7046029254386353131  # 2**64 / golden ratio, as int64: Fibonacci hashing of keys to slots
+_EMPTY = -1
 
 
 class BudgetExhausted(Exception):
@@ -27,10 +29,10 @@ class BudgetExhausted(Exception):
 
 
 class PointCache:
-    """Values at grid multi-indices, stored as sorted blocks of int64 keys (searchsorted lookup).
+    """Values at grid multi-indices in an open-addressing hash table (linear probing, torch ops).
 
-    New points go into a new block; neighbouring blocks of similar size are merged, so a lookup
-    touches ``O(log M)`` blocks for ``M`` stored points.
+    Lookups and inserts are vectorized over the batch; each probing round handles the points
+    still unresolved, and the table doubles at load 1/2, so both cost ``O(N)`` on average.
 
     Args:
         shape: grid shape ``(n_0, ..., n_{d-1})``.
@@ -43,55 +45,102 @@ class PointCache:
         self.device = device
         self.dtype = dtype
         self.exact = math.prod(self.shape) < _EXACT_LIMIT
+        d = len(self.shape)
         if self.exact:
-            strides = [math.prod(self.shape[k + 1 :]) for k in range(len(self.shape))]
-            self._mult = torch.tensor(strides, dtype=torch.int64, device=device)
+            strides = [math.prod(self.shape[k + 1 :]) for k in range(d)]
+            self._mult = torch.tensor(strides, dtype=torch.int64, device=device)[None]
         else:
             g = torch.Generator().manual_seed(0x5EED)
-            mult = torch.randint(-(2**62), 2**62, (len(self.shape),), generator=g) * 2 + 1
+            mult = torch.randint(-(2**62), 2**62, (2, d), generator=g) * 2 + 1
             self._mult = mult.to(device)
-        # blocks of (sorted keys, values, multi-indices or None when keys are exact)
-        self._blocks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]] = []
         self.size = 0
+        self._alloc(2**12)
+
+    def _alloc(self, capacity: int) -> None:
+        self._bits = capacity.bit_length() - 1
+        self._keys = torch.full((capacity,), _EMPTY, dtype=torch.int64, device=self.device)
+        self._check = None if self.exact else torch.zeros_like(self._keys)
+        self._vals = torch.zeros(capacity, dtype=self.dtype, device=self.device)
 
     def keys(self, idx: torch.Tensor) -> torch.Tensor:
-        """``(N, d)`` long multi-indices -> ``(N,)`` int64 keys (wrapping products when hashed)."""
-        return (idx * self._mult).sum(dim=1)
+        """``(N, d)`` long multi-indices -> ``(N, 1)`` exact keys or ``(N, 2)`` hashes (>= 0)."""
+        k = (idx[:, None, :] * self._mult[None]).sum(dim=2)  # wraps around when hashing
+        return k if self.exact else k & (2**63 - 1)
 
-    def lookup(
-        self, keys: torch.Tensor, idx: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Cached values for ``keys`` (rows ``idx`` verify hashed keys).
+    def _slots(self, key: torch.Tensor) -> torch.Tensor:
+        return ((key * _FIB) >> (64 - self._bits)) & ((1 << self._bits) - 1)
+
+    def _probe(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Slot of each key, or the first empty slot on its probe path; and whether found."""
+        k0 = keys[:, 0]
+        slot = self._slots(k0)
+        found = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
+        todo = torch.arange(k0.shape[0], device=self.device)
+        mask = (1 << self._bits) - 1
+        while todo.numel():
+            s = slot[todo]
+            tk = self._keys[s]
+            hit = tk == k0[todo]
+            if self._check is not None:
+                hit &= self._check[s] == keys[todo, 1]
+            found[todo[hit]] = True
+            more = ~hit & (tk != _EMPTY)
+            todo = todo[more]
+            slot[todo] = (slot[todo] + 1) & mask
+        return slot, found
+
+    def lookup(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Cached values for ``keys`` (from :meth:`keys`).
 
         Returns:
             ``(found (N,) bool, values (N,))``; values are 0 where not found.
         """
-        found = torch.zeros(keys.shape[0], dtype=torch.bool, device=self.device)
-        vals = torch.zeros(keys.shape[0], dtype=self.dtype, device=self.device)
-        for bk, bv, brow in self._blocks:
-            pos = torch.searchsorted(bk, keys).clamp_(max=bk.shape[0] - 1)
-            hit = (bk[pos] == keys) & ~found
-            if brow is not None:
-                hit &= (brow[pos] == idx).all(dim=1)
-            vals = torch.where(hit, bv[pos], vals)
-            found |= hit
+        slot, found = self._probe(keys)
+        vals = torch.where(found, self._vals[slot], torch.zeros((), dtype=self.dtype))
         return found, vals
 
-    def insert(self, keys: torch.Tensor, values: torch.Tensor, idx: torch.Tensor) -> None:
-        """Store new points (keys not yet present)."""
-        if keys.numel() == 0:
+    def insert(self, keys: torch.Tensor, values: torch.Tensor) -> None:
+        """Store new points (distinct keys, none present yet)."""
+        n = keys.shape[0]
+        if n == 0:
             return
-        order = torch.argsort(keys)
-        rows = None if self.exact else idx[order].to(torch.int32)
-        self._blocks.append((keys[order], values[order], rows))
-        self.size += keys.shape[0]
-        blocks = self._blocks
-        while len(blocks) > 1 and blocks[-2][0].shape[0] <= 2 * blocks[-1][0].shape[0]:
-            (k1, v1, r1), (k2, v2, r2) = self._blocks[-2], self._blocks[-1]
-            k = torch.cat([k1, k2])
-            order = torch.argsort(k, stable=True)
-            r = None if r1 is None else torch.cat([r1, r2])[order]
-            self._blocks[-2:] = [(k[order], torch.cat([v1, v2])[order], r)]
+        if 2 * (self.size + n) > self._keys.shape[0]:
+            cap = self._keys.shape[0]
+            while 2 * (self.size + n) > cap:
+                cap *= 2
+            used = self._keys != _EMPTY
+            old_k = self._keys[used]
+            old_c = None if self._check is None else self._check[used]
+            old_v = self._vals[used]
+            self._alloc(cap)
+            if old_k.numel():
+                ok = old_k[:, None] if old_c is None else torch.stack([old_k, old_c], 1)
+                self._place(ok, old_v)
+        self._place(keys, values)
+        self.size += n
+
+    def _place(self, keys: torch.Tensor, values: torch.Tensor) -> None:
+        k0 = keys[:, 0]
+        slot = self._slots(k0)
+        todo = torch.arange(k0.shape[0], device=self.device)
+        mask = (1 << self._bits) - 1
+        while todo.numel():
+            s = slot[todo]
+            free = self._keys[s] == _EMPTY
+            cand, cs = todo[free], s[free]
+            # several keys may aim at one free slot: the first in order wins it
+            uniq, inv = torch.unique(cs, return_inverse=True)
+            first = torch.full((uniq.shape[0],), k0.shape[0], dtype=torch.long,
+                               device=self.device)
+            first.scatter_reduce_(0, inv, cand, "amin")
+            self._keys[uniq] = k0[first]
+            self._vals[uniq] = values[first]
+            if self._check is not None:
+                self._check[uniq] = keys[first, 1]
+            won = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
+            won[first] = True
+            todo = todo[~won[todo]]
+            slot[todo] = (slot[todo] + 1) & mask
 
 
 class Evaluator:
@@ -138,20 +187,19 @@ class Evaluator:
         if n == 0:
             return torch.zeros(0, dtype=self.dtype, device=self.device)
         keys = self.cache.keys(idx)
-        if self.cache.exact:
-            ukeys, inv = torch.unique(keys, return_inverse=True)
-            first = torch.empty(ukeys.shape[0], dtype=torch.long, device=self.device)
-            first.scatter_(0, inv, torch.arange(n, device=self.device))
-            uidx = idx[first]
-        else:  # hashed keys may collide: deduplicate by rows
-            uidx, inv = torch.unique(idx, dim=0, return_inverse=True)
-            ukeys = self.cache.keys(uidx)
-        found, vals = self.cache.lookup(ukeys, uidx)
+        if keys.shape[1] == 1:
+            ukeys, inv = torch.unique(keys[:, 0], return_inverse=True)
+            ukeys = ukeys[:, None]
+        else:
+            ukeys, inv = torch.unique(keys, dim=0, return_inverse=True)
+        first = torch.empty(ukeys.shape[0], dtype=torch.long, device=self.device)
+        first.scatter_(0, inv, torch.arange(n, device=self.device))
+        found, vals = self.cache.lookup(ukeys)
         miss = (~found).nonzero()[:, 0]
         if miss.numel():
-            new = self._evaluate(uidx[miss])
+            new = self._evaluate(idx[first[miss]])
             vals[miss] = new
-            self.cache.insert(ukeys[miss], new, uidx[miss])
+            self.cache.insert(ukeys[miss], new)
         return vals[inv]
 
     def _evaluate(self, idx: torch.Tensor) -> torch.Tensor:

@@ -202,22 +202,35 @@ class TCIState:
         first.scatter_reduce_(0, inv, torch.arange(cand.shape[0], device=self.device), "amin")
         return cand[first.sort().values][:count]
 
+    def _frame(self, b: int) -> tuple:
+        nl = self.shape[b - 1]
+        rl, rb, rr = self.rank(b - 1), self.rank(b), self.rank(b + 1)
+        mr, mc = rl * nl, self.shape[b] * rr
+        prow = self.lpar[b] * nl + self.lloc[b]  # positions of current pivots in Pi_b
+        pcol = self.rloc[b] * rr + self.rpar[b]
+        return nl, rr, mr, mc, prow, pcol
+
+    def _cap(self, b: int, block: int, max_rank: int) -> int:
+        _, _, mr, mc, _, _ = self._frame(b)
+        rb = self.rank(b)
+        return min(block, max_rank - rb, mr - rb, mc - rb)
+
     def visit(self, b: int, block: int, tol: float, max_rank: int) -> int:
         """Add up to ``block`` pivots at bond ``b`` whose residual exceeds ``tol``.
+
+        Explores a few lines of ``Pi_b`` on its cheaper side (the best remaining lines of the
+        previous visit, plus random ones), takes the line of largest residual through each on
+        the other side, and eliminates on those.
 
         Returns:
             Number of pivots added.
         """
-        nl, nr = self.shape[b - 1], self.shape[b]
-        rl, rb, rr = self.rank(b - 1), self.rank(b), self.rank(b + 1)
-        mr, mc = rl * nl, nr * rr
-        cap = min(block, max_rank - rb, mr - rb, mc - rb)
+        cap = self._cap(b, block, max_rank)
         if cap <= 0:
             return 0
-        g = self.core(b - 1).reshape(mr, rb)
-        prow = self.lpar[b] * nl + self.lloc[b]  # positions of current pivots in Pi_b
-        pcol = self.rloc[b] * rr + self.rpar[b]
-        start_cols = mr <= mc  # explore on the cheaper side
+        nl, rr, mr, mc, prow, pcol = self._frame(b)
+        g = self.core(b - 1).reshape(mr, -1)
+        start_cols = mr <= mc
         size, taken = (mc, pcol) if start_cols else (mr, prow)
         hint = self.hints[b]
         start = torch.zeros(0, dtype=torch.long, device=self.device)
@@ -228,52 +241,93 @@ class TCIState:
         extra = self._random_lines(max(1, want - start.numel()), size, torch.cat([taken, start]))
         start = torch.cat([start, extra])
         if start_cols:
-            vs, es = self._cols(b, start // rr, start % rr, g)
+            _, es = self._cols(b, start // rr, start % rr, g)
             es[prow] = 0
             best, other = es.abs().max(dim=0)
         else:
-            vs, es = self._rows(b, start // nl, start % nl, g)
+            _, es = self._rows(b, start // nl, start % nl, g)
             es[:, pcol] = 0
             best, other = es.abs().max(dim=1)
         other = torch.unique(other[best > tol])
+        self.hints[b] = None
         if other.numel() == 0:
-            self.hints[b] = None
             return 0
-        if start_cols:
-            vo, eo = self._rows(b, other // nl, other % nl, g)  # (p, mc)
+        return self.expand(b, "r" if start_cols else "c", other, cap, tol, hint=True)
+
+    def expand(
+        self, b: int, side: str, lines: torch.Tensor, cap: int, tol: float, hint: bool = False
+    ) -> int:
+        """Evaluate whole lines of ``Pi_b`` (``side`` ``"r"``: rows at flat positions ``lines``,
+        ``"c"``: columns) and add up to ``cap`` pivots among them by full-pivoting elimination
+        of the residual (each pivot needs one more line on the other side).
+
+        Returns:
+            Number of pivots added.
+        """
+        nl, rr, mr, mc, prow, pcol = self._frame(b)
+        g = self.core(b - 1).reshape(mr, -1)
+        if side == "r":
+            vo, eo = self._rows(b, lines // nl, lines % nl, g)  # (p, mc)
             eo[:, pcol] = 0
         else:
-            vo, eo = self._cols(b, other // rr, other % rr, g)  # (mr, p)
+            vo, eo = self._cols(b, lines // rr, lines % rr, g)  # (mr, p)
             eo = eo.mT.clone()
             eo[:, prow] = 0
         sel_o, sel_s = _greedy_pivots(eo, cap, tol)
-        # remember the best remaining lines of the elimination as next visit's start
-        rest = eo.abs().max(dim=0)
-        nxt = rest.values.argsort(descending=True)[: max(cap, 1)]
-        nxt = nxt[rest.values[nxt] > tol]
         if sel_o.numel() == 0:
-            self.hints[b] = None
             return 0
-        lines_o = other[sel_o]
-        lines_s = sel_s  # positions on the start side
-        if start_cols:
+        lines_o = lines[sel_o]
+        if side == "r":
             a, i = lines_o // nl, lines_o % nl
-            j, c = lines_s // rr, lines_s % rr
-            vcol, _ = self._cols(b, j, c, g)  # cached where a start column was chosen
+            j, c = sel_s // rr, sel_s % rr
+            vcol, _ = self._cols(b, j, c, g)  # cached where an explored column was chosen
             vrow = vo[sel_o]
         else:
             j, c = lines_o // rr, lines_o % rr
-            a, i = lines_s // nl, lines_s % nl
+            a, i = sel_s // nl, sel_s % nl
             vrow, _ = self._rows(b, a, i, g)
             vcol = vo.reshape(mr, -1)[:, sel_o]
+        if hint:  # the best remaining lines of the elimination start the next visit
+            rest = eo.abs().max(dim=0).values
+            nxt = rest.argsort(descending=True)[: max(cap, 1)]
+            nxt = nxt[rest[nxt] > tol]
+            if nxt.numel():
+                base = rr if side == "r" else nl
+                other_side = "c" if side == "r" else "r"
+                self.hints[b] = (other_side, torch.stack([nxt // base, nxt % base], 1))
         self._commit(b, a, i, j, c, vrow, vcol)
-        if nxt.numel():
-            side = "c" if start_cols else "r"
-            base = rr if start_cols else nl
-            self.hints[b] = (side, torch.stack([nxt // base, nxt % base], 1))
-        else:
-            self.hints[b] = None
         return int(a.numel())
+
+    def add_points(self, x: torch.Tensor, tol: float, max_rank: int) -> int:
+        """Global pivots: follow multi-indices ``x`` ``(q, d)`` through the bonds, left to right.
+
+        At bond ``b`` each point has a representative prefix in ``L[b-1]`` (its own prefix where
+        that is a pivot); the row (representative, ``x[b-1]``) of ``Pi_b`` becomes a pivot with
+        its best column if its residual exceeds ``tol``. Otherwise that row is already well
+        interpolated and the pivot with the largest interpolation coefficient in it represents
+        the point at the next bond. This reaches error that the local searches miss (sparse
+        residuals such as kinks), at one row and one column per pivot.
+
+        Returns:
+            Number of pivots added.
+        """
+        added = 0
+        rep = torch.zeros(x.shape[0], dtype=torch.long, device=self.device)
+        for b in range(1, self.d):
+            nl = self.shape[b - 1]
+            rows = rep * nl + x[:, b - 1]
+            prow = self.lpar[b] * nl + self.lloc[b]
+            new = torch.unique(rows[~torch.isin(rows, prow)])
+            cap = self._cap(b, new.numel(), max_rank)
+            if cap > 0:
+                added += self.expand(b, "r", new, cap, tol)
+                prow = self.lpar[b] * nl + self.lloc[b]
+            # representative in L[b]: the pivot itself, else the dominant coefficient
+            is_piv = rows[:, None] == prow[None, :]
+            hit, pos = is_piv.max(dim=1)
+            g = self.core(b - 1).reshape(-1, self.rank(b))
+            rep = torch.where(hit, pos, g[rows].abs().argmax(dim=1))
+        return added
 
     def _commit(self, b, a, i, j, c, vrow, vcol) -> None:
         nl, nr = self.shape[b - 1], self.shape[b]

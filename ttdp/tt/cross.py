@@ -368,7 +368,8 @@ class _Run:
             self.history.append((0, self.ev.evaluations, 0.0, 1))
             return self._finish(StopReason.CONVERGED)
         tol = cfg.pivot_tol * cfg.eps * scale
-        floor = 8 * torch.finfo(self.dtype).eps * self.val.scale
+        # residuals below this are rounding noise of the interpolation; pivots there are junk
+        floor = max(256 * torch.finfo(self.dtype).eps * self.val.scale, 1e-4 * cfg.eps * scale)
         blocks = [cfg.kick_rank] * (d + 1)
         forward = True
         prev = None
@@ -388,8 +389,12 @@ class _Run:
                 return self._finish(StopReason.CALLBACK)
             if self.sweeps >= cfg.max_sweeps:
                 return self._finish(StopReason.MAX_SWEEPS)
-            bonds = range(1, d) if forward else range(d - 1, 0, -1)
             added = 0
+            h = self.history
+            if len(h) >= 3 and h[-1][2] > 0.5 * h[-2][2]:
+                # the last sweep did little: look for error the local searches cannot see
+                added += self._global(tol, h[-1][1] - h[-2][1])
+            bonds = range(1, d) if forward else range(d - 1, 0, -1)
             for b in bonds:
                 k = state.visit(b, blocks[b], tol, cfg.max_rank)
                 added += k
@@ -407,6 +412,23 @@ class _Run:
                     self._measure()
                     return self._finish(StopReason.STALLED)
                 tol = max(floor, tol * min(0.25, max(0.02, cfg.eps / self.error)))
+
+
+    def _global(self, tol: float, last_cost: int) -> int:
+        """Global pivots at the worst points of a fresh random sample (see ``add_points``).
+
+        The sample costs about an eighth of the last sweep's evaluations.
+        """
+        cfg = self.cfg
+        n = min(max(last_cost // 8, 32), cfg.n_validation)
+        idx = self.grid.random_indices(n, self.gen)
+        y = self.ev(idx)
+        err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
+        order = err.argsort(descending=True)[: 2 * cfg.kick_rank]
+        order = order[err[order] > tol]
+        if order.numel() == 0:
+            return 0
+        return self.state.add_points(idx[order], tol, cfg.max_rank)
 
 
 def _saturated(state: TCIState, b: int, max_rank: int) -> bool:

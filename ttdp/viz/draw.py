@@ -36,10 +36,16 @@ FACE_COLOUR = "black"
 
 
 def _state_np(state: Any) -> np.ndarray:
-    x = state.detach().cpu().double().numpy() if isinstance(state, torch.Tensor) else np.asarray(state, dtype=float)
+    x = (
+        state.detach().cpu().double().numpy()
+        if isinstance(state, torch.Tensor)
+        else np.asarray(state, dtype=float)
+    )
     x = x.reshape(-1)
     if x.shape != (6,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"argument 'state': expected 6 finite numbers [m, m, rad, m, m, face], got {x}")
+        raise ValueError(
+            f"argument 'state': expected 6 finite numbers [m, m, rad, m, m, face], got {x}"
+        )
     return x
 
 
@@ -84,11 +90,19 @@ def draw_block(
     arts += ax.plot(pts[:, 0], pts[:, 1], color=color, alpha=alpha, lw=lw, zorder=zorder)
     if marker:
         # face 0 is the segment from corner (-a, a) to (-a, -a) (last two outline points)
-        arts += ax.plot(pts[3:5, 0], pts[3:5, 1], color=FACE_COLOUR, alpha=alpha, lw=2.2 * lw,
-                        solid_capstyle="butt", zorder=zorder + 0.1)
+        arts += ax.plot(
+            pts[3:5, 0],
+            pts[3:5, 1],
+            color=FACE_COLOUR,
+            alpha=alpha,
+            lw=2.2 * lw,
+            solid_capstyle="butt",
+            zorder=zorder + 0.1,
+        )
         tip = x[:2] + _rot(x[2]) @ np.array([params.half_side, 0.0])
-        arts += ax.plot([x[0], tip[0]], [x[1], tip[1]], color=color, alpha=alpha, lw=lw,
-                        zorder=zorder)
+        arts += ax.plot(
+            [x[0], tip[0]], [x[1], tip[1]], color=color, alpha=alpha, lw=lw, zorder=zorder
+        )
     return arts
 
 
@@ -105,8 +119,18 @@ def draw_pusher(
     """Draw the pusher centre as a round marker of ``ms`` points (enlarged: ``r_p`` = 5 mm
     would be about a pixel at the usual scale)."""
     p = pusher_position(state, params)
-    return ax.plot([p[0]], [p[1]], ls="none", marker="o", ms=ms, mfc=color, mec="black",
-                   mew=0.6, alpha=alpha, zorder=zorder)
+    return ax.plot(
+        [p[0]],
+        [p[1]],
+        ls="none",
+        marker="o",
+        ms=ms,
+        mfc=color,
+        mec="black",
+        mew=0.6,
+        alpha=alpha,
+        zorder=zorder,
+    )
 
 
 def draw_target(ax: Any, params: PusherSliderParams, *, color: str = "0.35") -> list:
@@ -128,7 +152,9 @@ def draw_scene(ax: Any, state: Any, params: PusherSliderParams, *, color: str = 
     )
 
 
-def setup_axes(ax: Any, params: PusherSliderParams, *, margin: float = 0.08, title: str | None = None) -> None:
+def setup_axes(
+    ax: Any, params: PusherSliderParams, *, margin: float = 0.08, title: str | None = None
+) -> None:
     """Equal-aspect axes over the block domain (plus a margin) with the domain box drawn."""
     (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
     ax.set_xlim(x0 - margin, x1 + margin)

@@ -79,7 +79,9 @@ def plot_trajectories(
     eps = [_as_np(e) for e in episodes]
     for i, e in enumerate(eps):
         if e.ndim != 2 or e.shape[1] != 6 or e.shape[0] < 1:
-            raise ValueError(f"argument 'episodes': entry {i} must have shape (T+1, 6), got {e.shape}")
+            raise ValueError(
+                f"argument 'episodes': entry {i} must have shape (T+1, 6), got {e.shape}"
+            )
     if every < 1:
         raise ValueError(f"argument 'every': expected an int >= 1, got {every}")
     if ax is None:
@@ -97,37 +99,70 @@ def plot_trajectories(
     for i, e in enumerate(eps):
         col = colors[i % len(colors)]
         t_last = e.shape[0] - 1
-        ax.plot(e[:, 0], e[:, 1], color=col, lw=1.0, alpha=0.9, zorder=1.5,
-                label=labels[i] if labels is not None else None)
+        ax.plot(
+            e[:, 0],
+            e[:, 1],
+            color=col,
+            lw=1.0,
+            alpha=0.9,
+            zorder=1.5,
+            label=labels[i] if labels is not None else None,
+        )
         idx = sorted(set(range(0, t_last + 1, every)) | {t_last})
         for t in idx:
             alpha = 0.25 + 0.75 * (t / max(t_last, 1)) ** 2
             final = t == t_last
-            draw_block(ax, e[t], params, color=col, alpha=1.0 if final else alpha,
-                       lw=1.6 if final else 0.9, fill=final)
+            draw_block(
+                ax,
+                e[t],
+                params,
+                color=col,
+                alpha=1.0 if final else alpha,
+                lw=1.6 if final else 0.9,
+                fill=final,
+            )
             if show_pusher:
-                draw_pusher(ax, e[t], params, color=col, alpha=1.0 if final else alpha,
-                            ms=5.0 if final else 3.5)
+                draw_pusher(
+                    ax,
+                    e[t],
+                    params,
+                    color=col,
+                    alpha=1.0 if final else alpha,
+                    ms=5.0 if final else 3.5,
+                )
         ax.plot(e[0, 0], e[0, 1], marker="o", color=col, ms=4, zorder=2.5)
         faces = np.round(e[:, 5])
         sw = np.nonzero(faces[1:] != faces[:-1])[0] + 1
         if sw.size:
-            ax.plot(e[sw, 0], e[sw, 1], ls="none", marker="*", ms=11, mfc=col, mec="black",
-                    mew=0.7, zorder=4, label=None if switch_drawn else "face switch")
+            ax.plot(
+                e[sw, 0],
+                e[sw, 1],
+                ls="none",
+                marker="*",
+                ms=11,
+                mfc=col,
+                mec="black",
+                mew=0.7,
+                zorder=4,
+                label=None if switch_drawn else "face switch",
+            )
             switch_drawn = True
             for t in sw:
                 draw_block(ax, e[t], params, color=col, alpha=0.9, lw=1.1, marker=True)
                 draw_pusher(ax, e[t], params, color=col, alpha=0.9, ms=4.0)
     if labels is not None or switch_drawn:
         # below the axes, so that it never hides a trajectory
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=8, ncol=2,
-                  framealpha=0.9)
+        ax.legend(
+            loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=8, ncol=2, framealpha=0.9
+        )
     if path is not None:
         save_figure(fig, Path(path), dpi=dpi)
     return fig
 
 
-def plot_rollout(result: Any, params: PusherSliderParams, *, max_episodes: int = 10, **kwargs: Any) -> Any:
+def plot_rollout(
+    result: Any, params: PusherSliderParams, *, max_episodes: int = 10, **kwargs: Any
+) -> Any:
     """Plot the first ``max_episodes`` episodes of a recorded
     :class:`~ttdp.sim.rollout.RolloutResult`, each cut at its domain exit."""
     if result.states is None:

@@ -92,4 +92,5 @@ __all__ = [
     "stick_threshold",
     "uniform_c",
     "with_load",
+    "wrap_angle",
 ]

@@ -101,7 +101,8 @@ def check_actions(actions: object, states: torch.Tensor) -> torch.Tensor:
     u = check_tensor("actions", actions, (states.shape[0], ACTION_DIM), floating=True, finite=True)
     if u.device != states.device:
         raise ValueError(
-            f"argument 'actions': expected device {states.device} (that of 'states'), got {u.device}"
+            f"argument 'actions': expected device {states.device} (that of 'states'), "
+            f"got {u.device}"
         )
     _check_faces("actions", 2, u)
     return u
@@ -255,7 +256,11 @@ def _rates(x: torch.Tensor, u: torch.Tensor, params: PusherSliderParams) -> Deri
 
 
 def derivatives(
-    states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams, *, validate: bool = True
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    params: PusherSliderParams,
+    *,
+    validate: bool = True,
 ) -> Derivatives:
     """Mode and time derivatives at the current state, pushing on face ``c_n`` (spec 3, 4).
 
@@ -276,7 +281,11 @@ def derivatives(
 
 
 def mode(
-    states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams, *, validate: bool = True
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    params: PusherSliderParams,
+    *,
+    validate: bool = True,
 ) -> torch.Tensor:
     """Contact mode of each sample: ``(N,)`` long with values of :class:`Mode`."""
     return derivatives(states, actions, params, validate=validate).mode
@@ -294,7 +303,11 @@ def _post_step(x: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
 
 
 def step_with_mode(
-    states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams, *, validate: bool = True
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    params: PusherSliderParams,
+    *,
+    validate: bool = True,
 ) -> StepResult:
     """One explicit-Euler step and its contact mode (spec section 3, "Explicit Euler step").
 
@@ -322,13 +335,19 @@ def step_with_mode(
 
 
 def step(
-    states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams, *, validate: bool = True
+    states: torch.Tensor,
+    actions: torch.Tensor,
+    params: PusherSliderParams,
+    *,
+    validate: bool = True,
 ) -> torch.Tensor:
     """Next states ``(N, 6)`` after one explicit-Euler step (see :func:`step_with_mode`)."""
     return step_with_mode(states, actions, params, validate=validate).next_states
 
 
-def project(states: torch.Tensor, params: PusherSliderParams, *, validate: bool = True) -> torch.Tensor:
+def project(
+    states: torch.Tensor, params: PusherSliderParams, *, validate: bool = True
+) -> torch.Tensor:
     """DP-side projection onto the state domain before value lookups (spec section 5).
 
     Clamps ``(s_x, s_y)`` to the block domain, wraps ``s_theta`` to ``[-pi, pi)`` (or clamps it

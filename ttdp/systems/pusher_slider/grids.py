@@ -94,9 +94,7 @@ def make_grids(
     return PusherSliderGrids(name, state, action)
 
 
-PAPER_GRID = make_grids(
-    "paper", n_block=200, n_theta=200, n_px=200, n_py=200, n_vn=50, n_vt=50
-)
+PAPER_GRID = make_grids("paper", n_block=200, n_theta=200, n_px=200, n_py=200, n_vn=50, n_vt=50)
 """The paper's sizes: 200 nodes per continuous state axis, 50 per continuous action axis.
 With 50 nodes on ``[-0.1, 0.1]`` the ``v_t`` axis has no node at 0 (as in the paper)."""
 

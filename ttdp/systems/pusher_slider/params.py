@@ -37,7 +37,9 @@ def _pair(name: str, value: tuple[float, float], *, increasing: bool = True) -> 
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise TypeError(f"argument '{name}': expected a pair of real numbers, got {value!r}") from None
+        raise TypeError(
+            f"argument '{name}': expected a pair of real numbers, got {value!r}"
+        ) from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or (increasing and not lo < hi):
         form = "finite (lo, hi) with lo < hi" if increasing else "two finite numbers"
         raise ValueError(f"argument '{name}': expected {form}, got {value!r}")
@@ -77,7 +79,9 @@ class RewardConfig:
         check_positive("gamma2_velocity", self.gamma2_velocity, allow_zero=True)
         w = tuple(float(v) for v in self.weights)
         if len(w) != 3:
-            raise ValueError(f"argument 'weights': expected (w_x, w_y, w_theta), got {self.weights!r}")
+            raise ValueError(
+                f"argument 'weights': expected (w_x, w_y, w_theta), got {self.weights!r}"
+            )
         for v in w:
             check_positive("weights", v, allow_zero=True)
         object.__setattr__(self, "weights", w)
@@ -135,6 +139,17 @@ def pressure(points: torch.Tensor, half_side: float, rho: tuple[float, float]) -
     return 1.0 + 3.0 * (rho[0] * points[..., 0] + rho[1] * points[..., 1]) / a2
 
 
+def _gauss_legendre_01(n: int, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """Gauss-Legendre nodes and weights on [0, 1] (Golub-Welsch: eigen-decomposition of the
+    Jacobi matrix of the Legendre polynomials, in float64)."""
+    k = torch.arange(1, n, dtype=torch.float64)
+    off = k / torch.sqrt(4.0 * k * k - 1.0)
+    jac = torch.diag(off, 1) + torch.diag(off, -1)
+    x, v = torch.linalg.eigh(jac)
+    w = 2.0 * v[0] ** 2
+    return ((x + 1.0) / 2.0).to(dtype), (w / 2.0).to(dtype)
+
+
 def _in_kern(half_side: float, rho: tuple[float, float]) -> bool:
     return abs(rho[0]) + abs(rho[1]) <= half_side / 3.0 * (1.0 + 1e-12)
 
@@ -171,11 +186,7 @@ def limit_surface_c(
             f"argument 'rho': the centre of pressure must lie in the kern |rho_x| + |rho_y| <= "
             f"a/3 = {a / 3.0:.6g} m (non-negative pressure), got {rho}"
         )
-    import numpy as np  # only for the Legendre nodes (setup, not a hot loop)
-
-    x, w = np.polynomial.legendre.leggauss(n_quad)
-    t = torch.tensor((x + 1.0) / 2.0, dtype=dtype)
-    wt = torch.tensor(w / 2.0, dtype=dtype)
+    t, wt = _gauss_legendre_01(n_quad, dtype)
     corners = torch.tensor([[-a, -a], [a, -a], [a, a], [-a, a]], dtype=dtype)
     r0 = torch.tensor(rho, dtype=dtype)
     e0 = corners - r0  # (4, 2): each side runs corner k -> corner k+1
@@ -270,10 +281,13 @@ class PusherSliderParams:
         pxm = float(self.p_x_min)
         if not (math.isfinite(pxm) and pxm < self.x_touch):
             raise ValueError(
-                f"argument 'p_x_min': expected a finite number < x_touch = {self.x_touch}, got {pxm!r}"
+                f"argument 'p_x_min': expected a finite number < x_touch = {self.x_touch}, "
+                f"got {pxm!r}"
             )
         object.__setattr__(self, "p_x_min", pxm)
-        object.__setattr__(self, "load_offset", _pair("load_offset", self.load_offset, increasing=False))
+        object.__setattr__(
+            self, "load_offset", _pair("load_offset", self.load_offset, increasing=False)
+        )
         if not isinstance(self.reward, RewardConfig):
             raise TypeError(f"argument 'reward': expected a RewardConfig, got {self.reward!r}")
         rho = centre_of_pressure(self.load_offset, self.load_mass_ratio)
@@ -383,4 +397,6 @@ def get_params(name: str) -> PusherSliderParams:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(f"argument 'name': expected one of {sorted(PRESETS)}, got {name!r}") from None
+        raise ValueError(
+            f"argument 'name': expected one of {sorted(PRESETS)}, got {name!r}"
+        ) from None
