@@ -8,7 +8,7 @@ optimality gap against brute force over all 10,000 action combinations, for TTGO
 brute force (every action combination per state, vectorized: one GEMM of the left vectors
 with the precomputed (r, 10000) action matrix, i.e. ``ttdp.optim.EXACT``).
 
-Usage: ``python benchmarks/bench_ttgo.py [--threads 2] [--quick] [--no-write]``. Writes the
+Usage: ``python benchmarks/bench_ttgo.py [--threads 1,2] [--quick] [--no-write]``. Writes the
 ``## TTGO`` section of benchmarks/RESULTS.md (only that section).
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import torch
 
-from ttdp.optim import EXACT, TTGOConfig, argmax, condition, global_max, global_min, prepare
+from ttdp.optim import EXACT, SOLVER, TTGOConfig, argmax, condition, global_max, global_min, prepare
 from ttdp.tt import TT, Axis, Grid, eval_indices
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
@@ -139,15 +139,17 @@ CONFIGS = {
     "beam k=10, square": TTGOConfig(transform="square"),
     "beam k=10, shift (mean)": TTGOConfig(transform="shift"),
     "beam k=10, bound": TTGOConfig(transform="bound"),
-    "beam k=10, refine 1": TTGOConfig(refine=1),
+    "beam k=10, exact scores (score_tol 0)": TTGOConfig(score_tol=0.0),
+    "beam k=10, refine 1 (SOLVER)": TTGOConfig(refine=1),
+    "beam k=10, refine 1, window +-3": TTGOConfig(refine=1, refine_window=3),
     "beam k=10, tail 4 (2 beam axes)": TTGOConfig(tail=4),
     "sample k=10, alpha 1": TTGOConfig(method="sample"),
     "sample k=10, alpha 4": TTGOConfig(method="sample", alpha=4.0),
 }
 
 
-def run(threads: int, quick: bool) -> str:
-    torch.set_num_threads(threads)
+def run(threads: list[int], quick: bool) -> str:
+    torch.set_num_threads(threads[0])
     ranks = (10, 30) if quick else (10, 30, 60)
     batches = (1000, 10000) if quick else (1000, 10000, 100000)
     n_gap = 2000
@@ -161,6 +163,7 @@ def run(threads: int, quick: bool) -> str:
         tt = make_tt(rank)
         ttgo = prepare(tt, 6, TTGOConfig())
         brute = prepare(tt, 6, EXACT)
+        solver = prepare(tt, 6, SOLVER)
         # brute force reference, checked against an independent contraction
         ref = argmax(brute, x_gap)
         w = action_matrix(tt)
@@ -168,21 +171,28 @@ def run(threads: int, quick: bool) -> str:
         full = left @ w
         assert torch.allclose(ref.values, full.max(dim=1).values, atol=1e-12)
         best, mean = full.max(dim=1).values, full.mean(dim=1)
-        # latency, one state (median of 300 calls, fresh state tensor each time)
         one = x_big[:1]
-        lat_t = timed(lambda: argmax(ttgo, one), 300)  # noqa: B023
-        lat_b = timed(lambda: argmax(brute, one), 300)  # noqa: B023
-        lines_lat.append(
-            f"| {rank} | {lat_t * 1e6:.0f} | {lat_b * 1e6:.0f} | {lat_b / lat_t:.2f} |"
-        )
-        for nb in batches:
-            xb = x_big[:nb]
-            reps = 3 if nb <= 10000 else 1
-            tt_s = timed(lambda: argmax(ttgo, xb), reps)  # noqa: B023
-            br_s = timed(lambda: argmax(brute, xb), reps)  # noqa: B023
-            lines_thr.append(
-                f"| {rank} | {nb} | {nb / tt_s:,.0f} | {nb / br_s:,.0f} | {br_s / tt_s:.2f} |"
+        for th in threads:
+            torch.set_num_threads(th)
+            # latency, one state (median of 300 calls)
+            lat_t = timed(lambda: argmax(ttgo, one), 300)  # noqa: B023
+            lat_b = timed(lambda: argmax(brute, one), 300)  # noqa: B023
+            lat_s = timed(lambda: argmax(solver, one), 300)  # noqa: B023
+            lines_lat.append(
+                f"| {rank} | {th} | {lat_t * 1e6:.0f} | {lat_s * 1e6:.0f} | {lat_b * 1e6:.0f} | "
+                f"{lat_b / lat_t:.2f} |"
             )
+            for nb in batches:
+                xb = x_big[:nb]
+                reps = 3 if nb <= 10000 else 1
+                tt_s = timed(lambda: argmax(ttgo, xb), reps)  # noqa: B023
+                so_s = timed(lambda: argmax(solver, xb), reps)  # noqa: B023
+                br_s = timed(lambda: argmax(brute, xb), reps)  # noqa: B023
+                lines_thr.append(
+                    f"| {rank} | {th} | {nb} | {nb / tt_s:,.0f} | {nb / so_s:,.0f} | "
+                    f"{nb / br_s:,.0f} | {br_s / tt_s:.2f} | {br_s / so_s:.2f} |"
+                )
+        torch.set_num_threads(threads[0])
         st = gap_stats(argmax(ttgo, x_gap).values, best, mean)
         lines_gap.append(
             f"| {rank} | {st['mean_rel']:.2e} | {st['max_rel']:.3f} | {st['mean_abs']:.2e} | "
@@ -192,7 +202,7 @@ def run(threads: int, quick: bool) -> str:
             prep = prepare(tt, 6, cfg)
             st = gap_stats(argmax(prep, x_gap).values, best, mean)
             xs = x_big[:10000]
-            sec = timed(lambda: argmax(prep, xs), 1)  # noqa: B023
+            sec = timed(lambda: argmax(prep, xs), 3)  # noqa: B023
             lines_cfg.append(
                 f"| {rank} | {name} | {st['mean_rel']:.2e} | {st['max_rel']:.3f} | "
                 f"{st['exact']:.3f} | {10000 / sec:,.0f} |"
@@ -233,8 +243,8 @@ def run(threads: int, quick: bool) -> str:
     head = [
         SECTION,
         "",
-        f"`python benchmarks/bench_ttgo.py --threads {threads}{' --quick' if quick else ''}`: "
-        f"torch {torch.__version__}, {threads} thread(s), float64, CPU "
+        f"`python benchmarks/bench_ttgo.py --threads {','.join(map(str, threads))}"
+        f"{' --quick' if quick else ''}`: torch {torch.__version__}, float64, CPU "
         f"({platform.processor() or platform.machine()}, {os.cpu_count()} cores), "
         f"load average {load0[0]:.1f} before / {load1[0]:.1f} after (the machine is shared; "
         f"timings are medians), {total:.0f} s in all.",
@@ -246,16 +256,17 @@ def run(threads: int, quick: bool) -> str:
         "`prepare(tt, 6, EXACT)`: all 10,000 actions per state in one GEMM with the precomputed "
         "(r, 10000) action matrix (its values are asserted equal to an independent contraction).",
         "",
-        "Latency for ONE state (median of 300 calls; us):",
+        "Latency for ONE state (median of 300 calls; us). TTGO = `POLICY` (default), "
+        "TTGO + refine = `SOLVER` (one refinement sweep):",
         "",
-        "| rank | TTGO | brute force | brute / TTGO |",
-        "|---:|---:|---:|---:|",
+        "| rank | threads | TTGO | TTGO + refine | brute force | brute / TTGO |",
+        "|---:|---:|---:|---:|---:|---:|",
         *lines_lat,
         "",
-        "Throughput (states/s; ratio > 1: TTGO faster):",
+        "Throughput (states/s; ratio = brute-force time / TTGO time, > 1: TTGO faster):",
         "",
-        "| rank | batch | TTGO | brute force | brute time / TTGO time |",
-        "|---:|---:|---:|---:|---:|",
+        "| rank | threads | batch | TTGO | TTGO + refine | brute force | ratio | ratio (refine) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
         *lines_thr,
         "",
         f"Optimality gap of the default TTGO against brute force ({n_gap} random states between "
@@ -266,7 +277,8 @@ def run(threads: int, quick: bool) -> str:
         "|---:|---:|---:|---:|---:|---:|",
         *lines_gap,
         "",
-        "Options compared (gap on the same states; throughput on 10,000 states):",
+        f"Options compared (gap on the same states; throughput on 10,000 states, "
+        f"{threads[0]} thread(s)):",
         "",
         "| rank | config | mean rel. gap | max rel. gap | fraction exact | states/s |",
         "|---:|---|---:|---:|---:|---:|",
@@ -307,11 +319,11 @@ def write_section(text: str) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    p.add_argument("--threads", default="1,2", help="torch thread counts to time (default 1,2)")
     p.add_argument("--quick", action="store_true", help="ranks 10/30, batches up to 10,000")
     p.add_argument("--no-write", action="store_true", help="print only")
     a = p.parse_args()
-    text = run(a.threads, a.quick)
+    text = run([int(t) for t in a.threads.split(",")], a.quick)
     print(text)
     if not a.no_write:
         write_section(text)

@@ -54,6 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--preset", choices=PRESETS, default="quick", help="training preset")
     t.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory")
     t.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    t.add_argument("--force", action="store_true",
+                   help="replace a run already in RUN_DIR (its files are overwritten)")
     t.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
     t.add_argument("--dtype", choices=DTYPES, default=None, help="float dtype of the TTs")
     t.add_argument("--iterations", type=_positive_int, default=None,
@@ -161,7 +163,8 @@ def _cmd_train(a: argparse.Namespace) -> int:
         print(f"training pusher, preset {preset.name!r}: state grid {g.state.shape}, action grid "
               f"{g.action.shape}, up to {preset.solver.max_iterations} iterations -> {a.out}",
               flush=True)
-    sol = train(a.out, preset, resume=a.resume, on_iteration=on_it, on_evaluation=on_ev)
+    sol = train(a.out, preset, resume=a.resume, force=a.force, on_iteration=on_it,
+                on_evaluation=on_ev)
     if not a.quiet:
         print(f"done: {sol.iterations} iterations, stop reason {sol.stop_reason.value}, "
               f"{time.perf_counter() - t_start:.1f} s; solution in {a.out}/solution.pt")

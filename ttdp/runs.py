@@ -228,6 +228,7 @@ def train(
     *,
     system: str = "pusher",
     resume: bool = False,
+    force: bool = False,
     on_iteration: Callable[[IterationRecord, int], None] | None = None,
     on_evaluation: Callable[[EvaluationRecord], None] | None = None,
 ) -> Solution:
@@ -238,6 +239,7 @@ def train(
         preset: training preset (with any solver overrides).
         system: ``"pusher"``.
         resume: continue from ``checkpoint.pt``; the directory must hold a run of the same preset.
+        force: start afresh even if the directory holds a run (its files are replaced).
         on_iteration: called with each :class:`~ttdp.dp.IterationRecord` and the iteration cap.
         on_evaluation: called with each periodic :class:`EvaluationRecord`.
 
@@ -264,9 +266,11 @@ def train(
         h = read_history(old)
         history.iterations, history.evaluations = h["iterations"], h["evaluations"]
     else:
-        if (p / RUN_FILE).exists() or ckpt.exists():
-            raise RunError(f"'{p}' already holds a run; use --resume or another --out")
+        if not force and ((p / RUN_FILE).exists() or ckpt.exists()):
+            raise RunError(f"'{p}' already holds a run; use --resume, --force or another --out")
         p.mkdir(parents=True, exist_ok=True)
+        for name in (CHECKPOINT_FILE, SOLUTION_FILE, HISTORY_FILE):
+            (p / name).unlink(missing_ok=True)
     atomic_write_text(json.dumps(_run_json(system, preset), indent=1), p / RUN_FILE)
 
     problem = preset.problem()

@@ -8,7 +8,13 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from ttgo_reference import brute_force, brute_force_eval_points, random_points, random_tt
+from ttgo_reference import (
+    brute_force,
+    brute_force_eval_points,
+    dense,
+    random_points,
+    random_tt,
+)
 
 from ttdp.optim import (
     EXACT,
@@ -74,6 +80,7 @@ def test_beam_exact_when_k_covers_all(c):
         # 0.0005); seeded, so they guard against regressions rather than noise
         (TTGOConfig(k=8, tail=1), 0.04),
         (TTGOConfig(k=8, tail=1, diverse=False), 0.02),
+        (TTGOConfig(k=8, tail=1, score_tol=0.0), 0.04),
         (TTGOConfig(k=8, tail=1, transform="square"), 0.03),
         (TTGOConfig(k=8, tail=1, transform="shift"), 0.5),
         (TTGOConfig(k=8, tail=1, transform="bound"), 0.15),
@@ -134,6 +141,12 @@ def test_refinement_never_worse_and_coordinatewise_optimal(method):
     _check_consistent(tt, x, refined)
     assert bool((refined.values >= plain.values).all())
     assert bool((refined.values > plain.values + 1e-9).any())  # it does something here
+    # a bounded (windowed) search is never worse either
+    win = argmax(tt, x, TTGOConfig(k=2, tail=1, method=method, refine=5, refine_window=1))
+    _check_consistent(tt, x, win)
+    assert bool((win.values >= plain.values).all())
+    moved = (win.indices - plain.indices).abs()
+    assert bool((win.values > plain.values + 1e-9).any()) and int(moved.max()) >= 1
     assert torch.equal(refined.indices[:, 2], plain.indices[:, 2])  # discrete axis stays
     # No single continuous coordinate change improves the result (after enough sweeps).
     full = brute_force(tt, x).reshape(-1, *sizes)
@@ -180,6 +193,24 @@ def test_exact_preset_outside_grid_clamps_and_float32():
     assert torch.allclose(r32.values, ref32, atol=1e-4 * ref32.abs().max())
 
 
+def test_unconditioned_and_guaranteed_shift():
+    g = torch.Generator().manual_seed(11)
+    tt = random_tt([5, 4, 6], ["u", "d", "p"], 3, g)
+    full = dense(tt).reshape(1, -1)
+    res = argmax(tt, None, TTGOConfig(k=20, tail=1))
+    assert res.indices.shape == (1, 3) and torch.allclose(res.values, full.max(1).values)
+    # shift_sigmas = sqrt(#actions) makes lb a true lower bound: every score is a mean of
+    # squares of non-negative numbers, so even k = 1 stays a valid (if weaker) search.
+    sig = math.sqrt(full.shape[1])
+    res = argmax(tt, None, TTGOConfig(k=20, tail=1, shift_sigmas=sig))
+    assert torch.allclose(res.values, full.max(1).values)
+    from ttdp.optim._search import _lower_bound
+
+    prep = prepare(tt, 0, TTGOConfig(shift_sigmas=sig))
+    lb = _lower_bound(prep.search, torch.ones(1, 1, dtype=torch.float64))
+    assert float(lb) <= float(full.min()) + 1e-12
+
+
 def test_bad_input_raises_named_error():
     g = torch.Generator().manual_seed(10)
     tt = random_tt(X_SIZES + [4, 3], X_KINDS + ["u", "d"], 2, g)
@@ -202,5 +233,25 @@ def test_bad_input_raises_named_error():
         argmin(prep, torch.zeros(1, 3, dtype=torch.float64))
     with pytest.raises(TTGOError, match="n_given"):
         prepare(tt, 5)
+    bad = tt.clone()
+    bad.cores[4][0, 1, 0] = float("nan")
+    with pytest.raises(TTGOError, match="core 4"):
+        prepare(bad, 3)
     empty = argmax(prep, torch.empty(0, 3, dtype=torch.float64))
     assert empty.actions.shape == (0, 2) and empty.values.shape == (0,)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_matches_cpu():
+    g = torch.Generator().manual_seed(12)
+    tt = random_tt(X_SIZES + [12, 10, 6], X_KINDS + ["u", "p", "d"], 6, g)
+    x = random_points(tt.grid[:3], 500, g)
+    for cfg in (TTGOConfig(k=4, tail=1, refine=2), TTGOConfig(k=4, tail=1, method="sample")):
+        cpu = argmax(tt, x, cfg)
+        gpu = argmax(tt.to(device="cuda"), x.cuda(), cfg)
+        assert gpu.values.device.type == "cuda"
+        if cfg.method == "beam":
+            assert torch.equal(cpu.indices, gpu.indices.cpu())
+            assert torch.allclose(cpu.values, gpu.values.cpu(), atol=1e-10)
+        ev = eval_points(tt, torch.cat([x, gpu.actions.cpu()], 1))
+        assert torch.allclose(ev, gpu.values.cpu(), atol=1e-10)

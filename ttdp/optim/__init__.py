@@ -3,7 +3,6 @@
 from .condition import Conditioned, condition
 from .errors import TTGOError
 from .global_opt import GlobalResult, global_max, global_min
-from .refine import coordinate_ascent
 from .ttgo import (
     EXACT,
     GLOBAL,
@@ -33,6 +32,5 @@ __all__ = [
     "GlobalResult",
     "global_max",
     "global_min",
-    "coordinate_ascent",
     "TTGOError",
 ]

@@ -25,9 +25,12 @@ class HeadStep:
     Attributes:
         n: axis size.
         table: :class:`SliceTable` of the (signed) core, for extending kept beams.
-        quad: ``(r r, n)``: column ``y`` is ``vec(G[y] C C^T G[y]^T)``, so that
-            ``(v outer v) @ quad`` is the mean of F^2 over the completions of each extension
-            (one GEMM with a ``(B, n)`` result instead of a ``(B, n, c)`` temporary).
+        quad: ``(r r, n)`` with column ``y`` = ``vec(G[y] C C^T G[y]^T)``, so that
+            ``(v outer v) @ quad`` is the mean of F^2 over the completions of each extension;
+            or ``None`` when ``factor`` is cheaper.
+        factor: ``(r, n c)`` = ``G[y] C`` side by side, so that the squared norms of the
+            ``c``-blocks of ``v @ factor`` are those means; or ``None``. (The quadratic form
+            moves ``2 r^2`` numbers per row, the factor about ``4 n c``; the smaller is kept.)
         mean: ``(r, n)`` matrix giving, per extension, the mean of F over its completions.
         mat: ``(r, n r')`` core matrix (used by the ``bound`` transform), ``hi``/``lo``:
             ``(r',)`` bounds of the completions.
@@ -35,8 +38,8 @@ class HeadStep:
         periodic: the axis wraps (for neighbour comparisons).
     """
 
-    def __init__(self, n, table, quad, mean, mat, hi, lo, nms, periodic) -> None:
-        self.n, self.table, self.quad, self.mean = n, table, quad, mean
+    def __init__(self, n, table, quad, factor, mean, mat, hi, lo, nms, periodic) -> None:
+        self.n, self.table, self.quad, self.factor, self.mean = n, table, quad, factor, mean
         self.mat, self.hi, self.lo = mat, hi, lo
         self.nms, self.periodic = nms, periodic
 
@@ -57,9 +60,10 @@ class SearchPlan:
         p, most = 1, self.tail.shape[1]
         for st in self.steps:
             r = st.mean.shape[0]
-            width = st.mat.shape[1] if self.transform == "bound" else r * r + 2 * st.n
+            second = r * r if st.quad is not None else st.factor.shape[1]
+            width = st.mat.shape[1] if self.transform == "bound" else second + 2 * st.n
             most = max(most, p * width, p * st.n * 3)
-            p = min(self.k, p * st.n)
+            p = self.k if self.method == "sample" else min(self.k, p * st.n)
         return max(most, p * self.tail.shape[1])
 
 
@@ -77,8 +81,12 @@ def _scores(plan, st: HeadStep, v: torch.Tensor, lb) -> torch.Tensor:
         ext = (v.reshape(b * p, r) @ st.mat).reshape(b, p, st.n, -1)
         return ext.clamp_min(0.0) @ st.hi + ext.clamp_max(0.0) @ st.lo
     flat = v.reshape(b * p, r)
-    ms = (flat.unsqueeze(2) * flat.unsqueeze(1)).reshape(b * p, r * r) @ st.quad
-    ms = ms.reshape(b, p, st.n)
+    if st.quad is not None:
+        ms = (flat.unsqueeze(2) * flat.unsqueeze(1)).reshape(b * p, r * r) @ st.quad
+        ms = ms.reshape(b, p, st.n)
+    else:
+        z = flat @ st.factor
+        ms = z.mul_(z).reshape(b, p, st.n, -1).sum(dim=-1)
     if plan.transform == "square":
         return ms
     mu = (flat @ st.mean).reshape(b, p, st.n)
@@ -154,17 +162,38 @@ def search(
     return idx, best
 
 
-def make_step(core: torch.Tensor, stats, j: int, nms: bool, periodic: bool, dtype) -> HeadStep:
-    """Build head step ``j`` from the float64 core and :class:`RightStats` (cast to ``dtype``)."""
+def _truncate(cmat: torch.Tensor, tol: float) -> torch.Tensor:
+    """Fewest columns of ``cmat`` (rotated by its SVD) keeping all but ``tol`` of its energy."""
+    u, sv, _ = torch.linalg.svd(cmat, full_matrices=False)
+    energy = sv.square()
+    tail = energy.flip(0).cumsum(0).flip(0)  # tail[i] = energy dropped when keeping i columns
+    keep = int((tail > tol * energy.sum()).sum()) if tol > 0 else sv.shape[0]
+    return u[:, : max(keep, 1)] * sv[: max(keep, 1)]
+
+
+def make_step(
+    core: torch.Tensor, stats, j: int, nms: bool, periodic: bool, tol: float, dtype
+) -> HeadStep:
+    """Build head step ``j`` from the float64 core and :class:`RightStats` (cast to ``dtype``).
+
+    ``tol``: relative second-moment energy the scores may drop (the factor ``C`` is truncated
+    to its leading singular directions; 0 keeps it exact).
+    """
     r0, n, r1 = core.shape
-    cmat, svec = stats.C[j + 1], stats.s[j + 1]
+    cmat, svec = _truncate(stats.C[j + 1], tol), stats.s[j + 1]
     half = torch.einsum("anb,bc->anc", core, cmat)
-    quad = torch.einsum("anc,enc->aen", half, half).reshape(r0 * r0, n)
+    c = half.shape[2]
+    quad = factor = None
+    if r0 * r0 < 2 * n * c:
+        quad = torch.einsum("anc,enc->aen", half, half).reshape(r0 * r0, n).to(dtype)
+    else:
+        factor = half.reshape(r0, n * c).to(dtype)
     mean = torch.einsum("anb,b->an", core, svec)
     return HeadStep(
         n=n,
         table=SliceTable(core.to(dtype)),
-        quad=quad.to(dtype),
+        quad=quad,
+        factor=factor,
         mean=mean.to(dtype),
         mat=core.reshape(r0, n * r1).to(dtype),
         hi=stats.hi[j + 1].to(dtype),

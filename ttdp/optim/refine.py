@@ -23,20 +23,60 @@ class RefinePlan:
     Args:
         cores: the (signed) action cores, dtype and device of the search.
         axes: indices of the action axes that may move.
+        periodic: per action axis, whether it wraps (for windows).
+        window: search nodes within ``+-window`` of the current one (``None``: whole axis).
     """
 
-    def __init__(self, cores: list[torch.Tensor], axes: list[int]) -> None:
+    def __init__(
+        self,
+        cores: list[torch.Tensor],
+        axes: list[int],
+        periodic: list[bool],
+        window: int | None = None,
+    ) -> None:
         self.m = len(cores)
         self.axes = sorted(set(axes))
+        self.periodic = list(periodic)
         self.fwd = [SliceTable(c) for c in cores]
         self.bwd = [SliceTable(c.permute(2, 1, 0)) for c in cores]
-        self.mats = [c.reshape(c.shape[0], -1) for c in cores]
+        # (r r', n): line values along axis j are (v outer rho) @ quad[j]
+        self.quads = [c.permute(0, 2, 1).reshape(-1, c.shape[1]) for c in cores]
         self.sizes = [c.shape[1] for c in cores]
-        self.ranks = [c.shape[2] for c in cores]
+        self.ranks = [(c.shape[0], c.shape[2]) for c in cores]
+        dev = cores[0].device
+        self.offsets = []
+        for n in self.sizes:
+            w = None if window is None or 2 * window + 1 >= n else window
+            self.offsets.append(None if w is None else torch.arange(-w, w + 1, device=dev))
 
     def per_state(self) -> int:
         """Largest temporary (elements) one state needs."""
-        return max([1] + [self.sizes[j] * self.ranks[j] for j in self.axes])
+        most = 1
+        for j in self.axes:
+            r0, r1 = self.ranks[j]
+            off = self.offsets[j]
+            most = max(most, r0 * r1 + self.sizes[j] if off is None else 2 * len(off) * (r0 + r1))
+        return most
+
+
+def _line(plan: RefinePlan, j: int, v, rho, y):
+    """Best node along axis ``j`` (whole axis or window) and the updated prefix vector."""
+    off = plan.offsets[j]
+    b = v.shape[0]
+    if off is None:
+        outer = (v.unsqueeze(2) * rho.unsqueeze(1)).reshape(b, -1)
+        # The line contains the current node, so its argmax is never worse (ties and rounding
+        # are settled by the final comparison in coordinate_ascent).
+        best = (outer @ plan.quads[j]).argmax(dim=1)
+        return best, select_mv(v, plan.fwd[j], best)
+    n, width = plan.sizes[j], off.shape[0]
+    cand = y.unsqueeze(1) + off
+    cand = torch.remainder(cand, n) if plan.periodic[j] else cand.clamp(0, n - 1)
+    ext = select_mv(v.repeat_interleave(width, dim=0), plan.fwd[j], cand.reshape(-1))
+    ext = ext.reshape(b, width, -1)
+    arg = (ext * rho.unsqueeze(1)).sum(dim=2).argmax(dim=1)
+    rows = torch.arange(b, device=v.device)
+    return cand[rows, arg], ext[rows, arg]
 
 
 def coordinate_ascent(
@@ -69,12 +109,9 @@ def coordinate_ascent(
         v = left
         for j in range(m):
             if j in plan.axes:
-                n, r1 = plan.sizes[j], plan.ranks[j]
-                line = torch.bmm((v @ plan.mats[j]).reshape(b, n, r1), rho[j].unsqueeze(2))
-                # The line contains the current node, so its argmax is never worse (ties and
-                # rounding are settled by the final comparison below).
-                y[:, j] = line.squeeze(2).argmax(dim=1)
-            v = select_mv(v, plan.fwd[j], y[:, j])
+                y[:, j], v = _line(plan, j, v, rho[j], y[:, j])
+            else:
+                v = select_mv(v, plan.fwd[j], y[:, j])
         val = v[:, 0]
         if check and bool((y == before).all()):
             break

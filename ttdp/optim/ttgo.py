@@ -73,12 +73,19 @@ class TTGOConfig:
             ``lb`` a guaranteed lower bound; smaller values sharpen the score (1 measured best).
         alpha: sharpening exponent of ``"sample"``: each axis is drawn with probability
             proportional to score**alpha (> 0).
+        score_tol: relative part of the second moment of F the scores may neglect: the moment
+            factors are truncated to their leading singular directions, which makes scoring
+            several times cheaper at high rank (0 = exact moments; 1e-4 cost no measurable gap
+            in benchmarks/bench_ttgo.py).
         diverse: beam keeps local maxima of the score along continuous axes first, so the k
             beams cover k peaks instead of the k nodes around one peak.
         tail: enumerate the trailing action axes exactly while their size product is <= tail
             (the last axis always is). ``tail >= prod(action sizes)`` is brute force.
         refine: sweeps of coordinate ascent on the interpolated TT from the best candidate
             (0 = off); each sweep maximizes exactly along every continuous action axis.
+        refine_window: each refinement step searches the nodes within ``+-refine_window`` of
+            the current one (a bounded local search; cheaper at high rank); ``None`` searches
+            the whole axis.
         refine_discrete: also move discrete action axes during refinement.
         max_batch: most states searched at once (memory bound; also capped by an element
             budget of about 64 MB).
@@ -92,9 +99,11 @@ class TTGOConfig:
     transform: Literal["shift_square", "square", "shift", "bound"] = "shift_square"
     shift_sigmas: float = 1.0
     alpha: float = 1.0
+    score_tol: float = 1e-4
     diverse: bool = True
     tail: int = 256
     refine: int = 0
+    refine_window: int | None = None
     refine_discrete: bool = False
     max_batch: int = 2**14
     seed: int = 0
@@ -109,9 +118,12 @@ class TTGOConfig:
             v = getattr(self, name)
             if not _is_int(v) or v < lo:
                 raise _bad(name, f"an int >= {lo}", v)
+        w = self.refine_window
+        if w is not None and (not _is_int(w) or w < 1):
+            raise _bad("refine_window", "None or an int >= 1", w)
         if not _is_int(self.seed):
             raise _bad("seed", "an int", self.seed)
-        for name, strict in (("shift_sigmas", False), ("alpha", True)):
+        for name, strict in (("shift_sigmas", False), ("alpha", True), ("score_tol", False)):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
             if not ok or v < 0 or (strict and v == 0):
@@ -177,7 +189,7 @@ class Prepared:
         for j in range(t):
             cont = axes is not None and not axes[j].is_discrete
             nms, periodic = cont and sizes[j] >= 3, cont and axes[j].periodic
-            steps.append(make_step(ycores[j], stats, j, nms, periodic, dt))
+            steps.append(make_step(ycores[j], stats, j, nms, periodic, config.score_tol, dt))
         tail = suffix_matrix(ycores[t:]).to(dt)
         decode = unravel_table(sizes[t:], dev)
         stats0 = torch.cat([stats.C[0], stats.s[0].unsqueeze(1)], dim=1).to(dt)
@@ -197,7 +209,11 @@ class Prepared:
             cont_axes = list(range(m))
         else:
             cont_axes = [j for j in range(m) if config.refine_discrete or not axes[j].is_discrete]
-        self.refine = RefinePlan([c.to(dt) for c in ycores], cont_axes) if config.refine else None
+        self.refine = None
+        if config.refine:
+            periodic = [a.periodic for a in axes] if axes is not None else [False] * m
+            signed = [c.to(dt) for c in ycores]
+            self.refine = RefinePlan(signed, cont_axes, periodic, config.refine_window)
         if axes is None:
             nodes = [torch.arange(n, device=dev, dtype=dt) for n in sizes]
         else:
@@ -241,6 +257,9 @@ def prepare(
     config = POLICY if config is None else config
     if not isinstance(config, TTGOConfig):
         raise TTGOError(f"argument 'config': expected a TTGOConfig, got {type(config).__name__}")
+    for j, c in enumerate(tt.cores):
+        if not bool(torch.isfinite(c).all()):
+            raise TTGOError(f"argument 'tt': core {j} holds NaN or inf")
     return Prepared(tt, n_given, config, minimize)
 
 

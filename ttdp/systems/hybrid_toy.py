@@ -107,9 +107,9 @@ class HybridToyPreset:
 
 PRESETS: dict[str, HybridToyPreset] = {
     "tiny": HybridToyPreset(
-        n_pos=41, n_speed=6, gamma=0.95, horizon=6.0,
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=41, max_rank_a=60, n_v=4,
-                            delta_max=1e-4, max_iterations=60),
+        n_pos=31, n_speed=6, gamma=0.95, horizon=6.0,
+        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=60, n_v=4,
+                            delta_max=1e-3, max_iterations=30),
     ),
     "default": HybridToyPreset(
         n_pos=101, n_speed=21, gamma=0.97, horizon=8.0, params=HybridToyParams(dt=0.05),

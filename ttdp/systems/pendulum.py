@@ -156,7 +156,7 @@ PRESETS: dict[str, PendulumPreset] = {
         horizon=8.0,
         solver=SolverConfig(
             eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=40, n_v=4, alpha=1.0,
-            delta_max=1e-4, max_iterations=60,
+            delta_max=1e-3, max_iterations=30,
         ),
     ),
     "default": PendulumPreset(

@@ -4,9 +4,11 @@ Imports only torch; knows nothing of control.
 """
 
 from .create import const, from_dense, ones, rand, zeros
+from .cross import CrossConfig, CrossInfo, CrossResult, StopReason, cross
 from .evaluate import DEFAULT_MAX_BATCH, eval_indices, eval_points, point_slices
 from .grid import Axis, Grid, OutOfRange
 from .io import TTFileError, from_state, load, load_metadata, save, to_state
+from .maxvol import maxvol, rect_maxvol
 from .ops import add, dot, full, hadamard, mean, norm, scale, sum
 from .round import orthogonalize, round
 from .tensor import TT
@@ -41,4 +43,11 @@ __all__ = [
     "to_state",
     "from_state",
     "TTFileError",
+    "cross",
+    "CrossConfig",
+    "CrossInfo",
+    "CrossResult",
+    "StopReason",
+    "maxvol",
+    "rect_maxvol",
 ]

@@ -18,21 +18,35 @@ from .grid import Grid
 __all__ = ["PointCache", "Evaluator", "BudgetExhausted"]
 
 # Linear indices are exact keys while the grid has fewer than 2**62 points; beyond that a point
-# is identified by two independent 63-bit hashes of its multi-index (a 126-bit fingerprint).
+# is keyed by a 63-bit hash of its multi-index and checked by a second, independent one.
 _EXACT_LIMIT = 2**62
-_FIB = -7046029254386353131  # 2**64 / golden ratio, as int64: Fibonacci hashing of keys to slots
-_EMPTY = -1
 
 
 class BudgetExhausted(Exception):
     """Raised before a call that would exceed ``max_evaluations``; no point was evaluated."""
 
 
-class PointCache:
-    """Values at grid multi-indices in an open-addressing hash table (linear probing, torch ops).
+def _merge(a: torch.Tensor, b: torch.Tensor, *extra: tuple[torch.Tensor, torch.Tensor]) -> tuple:
+    """Merge sorted ``a`` with sorted ``b`` (disjoint) in ``O(len(a) + len(b))``; ``extra``
+    pairs of payloads follow the same permutation."""
+    pos = torch.searchsorted(a, b) + torch.arange(b.shape[0], device=b.device)
+    rest = torch.ones(a.shape[0] + b.shape[0], dtype=torch.bool, device=b.device)
+    rest[pos] = False
+    out = []
+    for x, y in ((a, b), *extra):
+        z = torch.empty(a.shape[0] + b.shape[0], dtype=x.dtype, device=x.device)
+        z[pos] = y
+        z[rest] = x
+        out.append(z)
+    return tuple(out)
 
-    Lookups and inserts are vectorized over the batch; each probing round handles the points
-    still unresolved, and the table doubles at load 1/2, so both cost ``O(N)`` on average.
+
+class PointCache:
+    """Values at grid multi-indices: two sorted key arrays (a large one and a recent one).
+
+    A lookup is a ``searchsorted`` in each; new points are merged into the recent array, which
+    is merged into the large one when it reaches an eighth of its size, so each point is copied
+    ``O(1)`` times on average and every operation is a handful of vectorized torch calls.
 
     Args:
         shape: grid shape ``(n_0, ..., n_{d-1})``.
@@ -53,94 +67,48 @@ class PointCache:
             g = torch.Generator().manual_seed(0x5EED)
             mult = torch.randint(-(2**62), 2**62, (2, d), generator=g) * 2 + 1
             self._mult = mult.to(device)
+        empty_k = torch.zeros(0, dtype=torch.int64, device=device)
+        empty_v = torch.zeros(0, dtype=dtype, device=device)
+        # levels of (sorted keys, check hashes or keys again, values)
+        self._levels = [(empty_k, empty_k, empty_v), (empty_k, empty_k, empty_v)]
         self.size = 0
-        self._alloc(2**12)
-
-    def _alloc(self, capacity: int) -> None:
-        self._bits = capacity.bit_length() - 1
-        self._keys = torch.full((capacity,), _EMPTY, dtype=torch.int64, device=self.device)
-        self._check = None if self.exact else torch.zeros_like(self._keys)
-        self._vals = torch.zeros(capacity, dtype=self.dtype, device=self.device)
 
     def keys(self, idx: torch.Tensor) -> torch.Tensor:
-        """``(N, d)`` long multi-indices -> ``(N, 1)`` exact keys or ``(N, 2)`` hashes (>= 0)."""
+        """``(N, d)`` long multi-indices -> ``(N, 2)`` int64: key and check (equal if exact)."""
         k = (idx[:, None, :] * self._mult[None]).sum(dim=2)  # wraps around when hashing
-        return k if self.exact else k & (2**63 - 1)
-
-    def _slots(self, key: torch.Tensor) -> torch.Tensor:
-        return ((key * _FIB) >> (64 - self._bits)) & ((1 << self._bits) - 1)
-
-    def _probe(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Slot of each key, or the first empty slot on its probe path; and whether found."""
-        k0 = keys[:, 0]
-        slot = self._slots(k0)
-        found = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
-        todo = torch.arange(k0.shape[0], device=self.device)
-        mask = (1 << self._bits) - 1
-        while todo.numel():
-            s = slot[todo]
-            tk = self._keys[s]
-            hit = tk == k0[todo]
-            if self._check is not None:
-                hit &= self._check[s] == keys[todo, 1]
-            found[todo[hit]] = True
-            more = ~hit & (tk != _EMPTY)
-            todo = todo[more]
-            slot[todo] = (slot[todo] + 1) & mask
-        return slot, found
+        if self.exact:
+            return k.expand(-1, 2)
+        return k & (2**63 - 1)
 
     def lookup(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Cached values for ``keys`` (from :meth:`keys`).
+        """Cached values for ``keys`` (from :meth:`keys`; the first column sorted is fastest).
 
         Returns:
             ``(found (N,) bool, values (N,))``; values are 0 where not found.
         """
-        slot, found = self._probe(keys)
-        vals = torch.where(found, self._vals[slot], torch.zeros((), dtype=self.dtype))
+        k0, k1 = keys[:, 0].contiguous(), keys[:, 1]
+        found = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
+        vals = torch.zeros(k0.shape[0], dtype=self.dtype, device=self.device)
+        for lk, lc, lv in self._levels:
+            if lk.numel() == 0:
+                continue
+            pos = torch.searchsorted(lk, k0).clamp_(max=lk.shape[0] - 1)
+            hit = (lk[pos] == k0) & (lc[pos] == k1)
+            vals = torch.where(hit, lv[pos], vals)
+            found |= hit
         return found, vals
 
     def insert(self, keys: torch.Tensor, values: torch.Tensor) -> None:
-        """Store new points (distinct keys, none present yet)."""
-        n = keys.shape[0]
-        if n == 0:
+        """Store new points: ``keys`` ``(n, 2)`` distinct, sorted by the first column, absent."""
+        if keys.shape[0] == 0:
             return
-        if 2 * (self.size + n) > self._keys.shape[0]:
-            cap = self._keys.shape[0]
-            while 2 * (self.size + n) > cap:
-                cap *= 2
-            used = self._keys != _EMPTY
-            old_k = self._keys[used]
-            old_c = None if self._check is None else self._check[used]
-            old_v = self._vals[used]
-            self._alloc(cap)
-            if old_k.numel():
-                ok = old_k[:, None] if old_c is None else torch.stack([old_k, old_c], 1)
-                self._place(ok, old_v)
-        self._place(keys, values)
-        self.size += n
-
-    def _place(self, keys: torch.Tensor, values: torch.Tensor) -> None:
-        k0 = keys[:, 0]
-        slot = self._slots(k0)
-        todo = torch.arange(k0.shape[0], device=self.device)
-        mask = (1 << self._bits) - 1
-        while todo.numel():
-            s = slot[todo]
-            free = self._keys[s] == _EMPTY
-            cand, cs = todo[free], s[free]
-            # several keys may aim at one free slot: the first in order wins it
-            uniq, inv = torch.unique(cs, return_inverse=True)
-            first = torch.full((uniq.shape[0],), k0.shape[0], dtype=torch.long,
-                               device=self.device)
-            first.scatter_reduce_(0, inv, cand, "amin")
-            self._keys[uniq] = k0[first]
-            self._vals[uniq] = values[first]
-            if self._check is not None:
-                self._check[uniq] = keys[first, 1]
-            won = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
-            won[first] = True
-            todo = todo[~won[todo]]
-            slot[todo] = (slot[todo] + 1) & mask
+        (bk, bc, bv), (sk, sc, sv) = self._levels
+        sk, sc, sv = _merge(sk, keys[:, 0].contiguous(), (sc, keys[:, 1]), (sv, values))
+        if 8 * sk.shape[0] >= bk.shape[0] or bk.shape[0] < 2**16:
+            bk, bc, bv = _merge(bk, sk, (bc, sc), (bv, sv))
+            sk, sc, sv = sk[:0], sc[:0], sv[:0]
+        self._levels = [(bk, bc, bv), (sk, sc, sv)]
+        self.size += keys.shape[0]
 
 
 class Evaluator:
@@ -175,6 +143,13 @@ class Evaluator:
         self.max_batch = max_batch
         self.max_evaluations = max_evaluations
         self.cache = PointCache(grid.shape, device, dtype)
+        # node values of all axes in one padded (d, max n) table: points are a single gather
+        nmax = max(grid.shape)
+        table = torch.zeros(grid.d, nmax, dtype=dtype, device=device)
+        for k, ax in enumerate(grid.axes):
+            table[k, : ax.n] = ax.node_tensor(device=device, dtype=dtype)
+        self._table = table
+        self._axes = torch.arange(grid.d, device=device)
         self.evaluations = 0
         self.calls = 0
         self.requests = 0
@@ -187,11 +162,11 @@ class Evaluator:
         if n == 0:
             return torch.zeros(0, dtype=self.dtype, device=self.device)
         keys = self.cache.keys(idx)
-        if keys.shape[1] == 1:
+        if self.cache.exact:
             ukeys, inv = torch.unique(keys[:, 0], return_inverse=True)
-            ukeys = ukeys[:, None]
+            ukeys = ukeys[:, None].expand(-1, 2)
         else:
-            ukeys, inv = torch.unique(keys, dim=0, return_inverse=True)
+            ukeys, inv = torch.unique(keys, dim=0, return_inverse=True)  # sorted by column 0
         first = torch.empty(ukeys.shape[0], dtype=torch.long, device=self.device)
         first.scatter_(0, inv, torch.arange(n, device=self.device))
         found, vals = self.cache.lookup(ukeys)
@@ -209,7 +184,7 @@ class Evaluator:
         out = torch.empty(m, dtype=self.dtype, device=self.device)
         for s in range(0, m, self.max_batch):
             part = idx[s : s + self.max_batch]
-            x = part if self.inputs == "indices" else self.grid.values(part, dtype=self.dtype)
+            x = part if self.inputs == "indices" else self._table[self._axes, part]
             t0 = time.perf_counter()
             y = self.fn(x)
             self.seconds += time.perf_counter() - t0

@@ -35,7 +35,7 @@ def _points(left: torch.Tensor, n: int, right: torch.Tensor) -> torch.Tensor:
         torch.arange(n, device=dev)[None, :, None, None].expand(ra, n, rc, 1),
         right[None, None, :, :].expand(ra, n, rc, right.shape[1]),
     ]
-    return torch.cat(parts, dim=3).reshape(ra * n * rc, -1)
+    return torch.cat(parts, dim=3).reshape(ra * n * rc, left.shape[1] + 1 + right.shape[1])
 
 
 def skeleton(a: torch.Tensor, rows: torch.Tensor, rtol: float) -> torch.Tensor:
@@ -93,6 +93,7 @@ class TCIState:
         # per bond: start lines for the next visit, as (parent, local) pairs, which stay valid
         # while the sets grow (flat positions would not)
         self.hints: list[tuple[str, torch.Tensor] | None] = [None] * (d + 1)
+        self.max_pivot = 0.0  # largest residual at an accepted pivot (reset by the caller)
 
     # ----- set-up ---------------------------------------------------------------------------
     def set_point(self, x: torch.Tensor) -> None:
@@ -192,19 +193,25 @@ class TCIState:
         return v, e
 
     def _random_lines(self, count: int, size: int, taken: torch.Tensor) -> torch.Tensor:
-        cand = torch.randint(0, size, (2 * count + taken.numel() + 4,), generator=self.gen,
-                             device=self.device)
-        keep = ~torch.isin(cand, taken)
-        cand = cand[keep]
+        """Up to ``count`` distinct random positions in ``[0, size)`` outside ``taken``."""
+        dev = self.device
+        if size <= 4 * (count + taken.numel()) + 64:  # few free positions: enumerate them
+            free = torch.ones(size, dtype=torch.bool, device=dev)
+            free[taken] = False
+            free = free.nonzero()[:, 0]
+            perm = torch.randperm(free.numel(), generator=self.gen, device=dev)
+            return free[perm[:count]]
+        cand = torch.randint(0, size, (2 * count + 8,), generator=self.gen, device=dev)
+        cand = cand[~torch.isin(cand, taken)]
         # first occurrences, in draw order (unique() would sort and bias towards low indices)
         uniq, inv = torch.unique(cand, return_inverse=True)
-        first = torch.full((uniq.shape[0],), cand.shape[0], dtype=torch.long, device=self.device)
-        first.scatter_reduce_(0, inv, torch.arange(cand.shape[0], device=self.device), "amin")
+        first = torch.full((uniq.shape[0],), cand.shape[0], dtype=torch.long, device=dev)
+        first.scatter_reduce_(0, inv, torch.arange(cand.shape[0], device=dev), "amin")
         return cand[first.sort().values][:count]
 
     def _frame(self, b: int) -> tuple:
         nl = self.shape[b - 1]
-        rl, rb, rr = self.rank(b - 1), self.rank(b), self.rank(b + 1)
+        rl, rr = self.rank(b - 1), self.rank(b + 1)
         mr, mc = rl * nl, self.shape[b] * rr
         prow = self.lpar[b] * nl + self.lloc[b]  # positions of current pivots in Pi_b
         pcol = self.rloc[b] * rr + self.rpar[b]
@@ -240,26 +247,41 @@ class TCIState:
         want = cap + (cap + 1) // 2  # a few more lines than pivots: some argmax lines coincide
         extra = self._random_lines(max(1, want - start.numel()), size, torch.cat([taken, start]))
         start = torch.cat([start, extra])
+        if start.numel() == 0:
+            return 0
         if start_cols:
-            _, es = self._cols(b, start // rr, start % rr, g)
+            vs, es = self._cols(b, start // rr, start % rr, g)
             es[prow] = 0
             best, other = es.abs().max(dim=0)
         else:
-            _, es = self._rows(b, start // nl, start % nl, g)
+            vs, es = self._rows(b, start // nl, start % nl, g)
+            vs = vs.mT
             es[:, pcol] = 0
             best, other = es.abs().max(dim=1)
         other = torch.unique(other[best > tol])
         self.hints[b] = None
         if other.numel() == 0:
             return 0
-        return self.expand(b, "r" if start_cols else "c", other, cap, tol, hint=True)
+        side = "r" if start_cols else "c"
+        return self.expand(b, side, other, cap, tol, hint=True, known=(start, vs))
 
     def expand(
-        self, b: int, side: str, lines: torch.Tensor, cap: int, tol: float, hint: bool = False
+        self,
+        b: int,
+        side: str,
+        lines: torch.Tensor,
+        cap: int,
+        tol: float,
+        hint: bool = False,
+        known: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> int:
         """Evaluate whole lines of ``Pi_b`` (``side`` ``"r"``: rows at flat positions ``lines``,
         ``"c"``: columns) and add up to ``cap`` pivots among them by full-pivoting elimination
         of the residual (each pivot needs one more line on the other side).
+
+        Args:
+            known: optional lines on the other side already evaluated, ``(positions (m,),
+                values (M, m))``, reused instead of asking the cache again.
 
         Returns:
             Number of pivots added.
@@ -273,19 +295,26 @@ class TCIState:
             vo, eo = self._cols(b, lines // rr, lines % rr, g)  # (mr, p)
             eo = eo.mT.clone()
             eo[:, prow] = 0
+        top = float(eo.abs().max()) if eo.numel() else 0.0
         sel_o, sel_s = _greedy_pivots(eo, cap, tol)
         if sel_o.numel() == 0:
             return 0
+        self.max_pivot = max(self.max_pivot, top)
         lines_o = lines[sel_o]
+        vs = None
+        if known is not None:  # reuse explored lines when all chosen ones are among them
+            eq = sel_s[:, None] == known[0][None, :]
+            if bool(eq.any(dim=1).all()):
+                vs = known[1][:, eq.to(torch.uint8).argmax(dim=1)]
         if side == "r":
             a, i = lines_o // nl, lines_o % nl
             j, c = sel_s // rr, sel_s % rr
-            vcol, _ = self._cols(b, j, c, g)  # cached where an explored column was chosen
+            vcol = self._cols(b, j, c, g)[0] if vs is None else vs
             vrow = vo[sel_o]
         else:
             j, c = lines_o // rr, lines_o % rr
             a, i = sel_s // nl, sel_s % nl
-            vrow, _ = self._rows(b, a, i, g)
+            vrow = self._rows(b, a, i, g)[0] if vs is None else vs.mT
             vcol = vo.reshape(mr, -1)[:, sel_o]
         if hint:  # the best remaining lines of the elimination start the next visit
             rest = eo.abs().max(dim=0).values
@@ -368,8 +397,10 @@ def _greedy_pivots(e: torch.Tensor, cap: int, tol: float) -> tuple[torch.Tensor,
         e[p, :] = 0
         e[:, q] = 0
     dev = e.device
-    return (torch.tensor(rows, dtype=torch.long, device=dev),
-            torch.tensor(cols, dtype=torch.long, device=dev))
+    return (
+        torch.tensor(rows, dtype=torch.long, device=dev),
+        torch.tensor(cols, dtype=torch.long, device=dev),
+    )
 
 
 def _select(m: torch.Tensor, r: int) -> torch.Tensor:

@@ -1,0 +1,299 @@
+"""The sweep loop of ``cross``: validation, pivot sweeps, global pivots, stopping, rounding."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+
+from ._cross_eval import BudgetExhausted, Evaluator
+from ._cross_tci import TCIState
+from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
+from .evaluate import eval_indices
+from .ops import add as tt_add
+from .round import round as tt_round
+from .tensor import TT
+
+__all__ = ["Run"]
+
+
+class _Validation:
+    """Held-out points, the values of f there, and the relative error of a TT on them.
+
+    With an ``offset`` TT (correction mode) predictions are of ``f - offset`` and the offset's
+    values are added back, so errors stay relative to ``f``.
+    """
+
+    def __init__(self, idx: torch.Tensor, y: torch.Tensor, max_batch: int) -> None:
+        self.idx, self.y = idx, y
+        self.keep = torch.ones(y.shape[0], dtype=torch.bool, device=y.device)
+        self.max_batch = max_batch
+        self.scale = 0.0  # fallback denominator when f vanishes on the set
+        self.offset: torch.Tensor | None = None  # offset TT at idx
+
+    def exclude(self, x: torch.Tensor) -> None:
+        """Drop points equal to multi-index ``x`` (it became a pivot, so it is not held out)."""
+        self.keep &= ~(self.idx == x).all(dim=1)
+
+    def predict(self, cores: list[torch.Tensor], full: bool = False) -> torch.Tensor:
+        """Values of the TT at the points, plus the offset unless ``full`` (a TT of f itself)."""
+        p = eval_indices(TT(cores), self.idx, max_batch=self.max_batch)
+        return p if full or self.offset is None else p + self.offset
+
+    def error(self, pred: torch.Tensor) -> float:
+        y, p = self.y[self.keep], pred[self.keep]
+        num = float(torch.linalg.vector_norm(p - y))
+        den = float(torch.linalg.vector_norm(y))
+        if den == 0.0:
+            den = math.sqrt(max(y.numel(), 1)) * self.scale
+        if den == 0.0:
+            return 0.0 if num == 0.0 else math.inf
+        return num / den
+
+
+class _Shifted:
+    """The cached evaluator of f, minus a TT: what the interpolation sees in correction mode."""
+
+    def __init__(self, ev: Evaluator, offset: TT, max_batch: int) -> None:
+        self.ev, self.offset, self.max_batch = ev, offset, max_batch
+        self.device, self.dtype = ev.device, ev.dtype
+
+    def __call__(self, idx: torch.Tensor) -> torch.Tensor:
+        return self.ev(idx) - eval_indices(self.offset, idx, max_batch=self.max_batch)
+
+
+class Run:
+    """One cross run: evaluation, validation, sweeps and stopping."""
+
+    def __init__(self, fn, grid, cfg: CrossConfig, device, start, callback) -> None:
+        self.grid, self.cfg, self.start, self.callback = grid, cfg, start, callback
+        self.device, self.dtype = device, cfg.dtype
+        self.t0 = time.perf_counter()
+        self.gen = torch.Generator(device=device).manual_seed(cfg.seed)
+        self.ev = Evaluator(
+            fn,
+            grid,
+            inputs=cfg.inputs,
+            dtype=cfg.dtype,
+            device=device,
+            max_batch=cfg.max_batch,
+            max_evaluations=cfg.max_evaluations,
+        )
+        rtol = 1e2 * torch.finfo(cfg.dtype).eps
+        self.state = TCIState(grid.shape, self.ev, self.gen, rtol)
+        self.val: _Validation | None = None
+        self.history: list[tuple[int, int, float, int]] = []
+        self.sweeps = 0
+        self.cores: list[torch.Tensor] | None = None
+        self.error = math.inf
+        self.offset: TT | None = None  # correction mode: the TCI interpolates f - offset
+        self.warm: str | None = None
+
+    # ----- bookkeeping ----------------------------------------------------------------------
+    def _info(self, stop: StopReason | None, ranks: tuple[int, ...]) -> CrossInfo:
+        ev = self.ev
+        return CrossInfo(
+            evaluations=ev.evaluations,
+            sweeps=self.sweeps,
+            ranks=ranks,
+            seconds=time.perf_counter() - self.t0,
+            error=self.error,
+            stop_reason=stop,
+            requests=ev.requests,
+            fn_calls=ev.calls,
+            fn_seconds=ev.seconds,
+            history=tuple(self.history),
+            warm=self.warm,
+        )
+
+    def _measure(self) -> torch.Tensor:
+        self.cores = self.state.cores()
+        pred = self.val.predict(self.cores)
+        self.error = self.val.error(pred)
+        ranks = self.state.ranks()
+        self.history.append((self.sweeps, self.ev.evaluations, self.error, max(ranks)))
+        return pred
+
+    def _finish(self, stop: StopReason) -> CrossResult:
+        if self.cores is None:  # nothing built: budget ran out during set-up
+            if self.start is not None:
+                tt = self.start.to(self.device, self.dtype).with_grid(self.grid)
+                if self.val is not None:
+                    self.error = self.val.error(self.val.predict(tt.cores, full=True))
+            else:
+                tt = TT(
+                    [
+                        torch.zeros(1, n, 1, dtype=self.dtype, device=self.device)
+                        for n in self.grid.shape
+                    ],
+                    self.grid,
+                )
+            return CrossResult(tt, self._info(stop, tt.ranks))
+        tt = TT(self.cores, self.grid)
+        if self.offset is not None:
+            tt = tt_add(self.offset, tt)
+        if (self.cfg.round or self.offset is not None) and tt.d > 1:
+            tt = self._round(tt)
+        return CrossResult(tt, self._info(stop, tt.ranks))
+
+    def _round(self, tt: TT) -> TT:
+        limit = max(self.cfg.eps, self.error)
+        fracs = (0.5, 0.1, 0.0) if self.cfg.round else (0.0,)
+        for frac in fracs:
+            cand = tt_round(tt, self.cfg.eps * frac, self.cfg.max_rank)
+            err = self.val.error(self.val.predict(cand.cores, full=True))
+            if err <= limit or frac == 0.0:
+                self.error = err
+                return cand
+        return tt
+
+    # ----- the run --------------------------------------------------------------------------
+    def run(self) -> CrossResult:
+        try:
+            return self._run()
+        except BudgetExhausted:
+            if self.cores is not None:
+                # the state is consistent (pivots are committed only after their evaluations)
+                self._measure()
+            return self._finish(StopReason.MAX_EVALUATIONS)
+
+    def _setup(self) -> float | None:
+        """Validation set and initial index sets. Returns the scale of f (None: f is zero)."""
+        cfg, grid = self.cfg, self.grid
+        idx = grid.random_indices(cfg.n_validation, self.gen)
+        self.val = _Validation(idx, self.ev(idx), cfg.max_batch)
+        y = self.val.y
+        mode = None
+        if self.start is not None:
+            start = self.start.to(self.device, self.dtype).with_grid(self.grid)
+            self.start = start
+            ps = eval_indices(start, idx, max_batch=cfg.max_batch)
+            den = float(torch.linalg.vector_norm(y))
+            change = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
+            mode = cfg.warm_start
+            if change <= cfg.eps and start.max_rank <= cfg.max_rank:
+                mode = "unchanged"
+            self.warm = mode
+        if mode == "unchanged":  # the start is already within eps on the held-out points
+            self.error = change
+            self.history.append((0, self.ev.evaluations, change, start.max_rank))
+            return None
+        if mode == "sets":
+            self.state.set_from_tt(start.cores, cfg.max_rank)
+        else:
+            if mode == "correction":
+                self.offset = start
+                self.val.offset = ps
+                self.state.ev = _Shifted(self.ev, start, cfg.max_batch)
+                y = y - ps
+            pool_idx, pool_y = idx, y
+            # A flat sample proves little (the zero trap): look once more before believing it.
+            if bool(pool_y.max() == pool_y.min()):
+                extra = grid.random_indices(cfg.n_validation, self.gen)
+                pool_idx = torch.cat([pool_idx, extra])
+                pool_y = torch.cat([pool_y, self.state.ev(extra)])
+            amax = int(pool_y.abs().argmax())
+            if float(pool_y[amax].abs()) == 0.0:
+                self.error = self.val.error(self.val.offset) if self.offset is not None else 0.0
+                return None
+            seed = pool_idx[amax]
+            self.state.set_point(seed)
+            self.val.exclude(seed)
+        self.state.evaluate_fibers()
+        y = self.val.y
+        seen = max(float(y.abs().max()), max(float(t.abs().max()) for t in self.state.T))
+        self.val.scale = seen
+        rms = float(torch.linalg.vector_norm(y)) / math.sqrt(y.numel())
+        return rms if rms > 0 else seen
+
+    def _run(self) -> CrossResult:
+        cfg, state = self.cfg, self.state
+        scale = self._setup()
+        d = self.grid.d
+        if self.warm == "unchanged":
+            return CrossResult(self.start, self._info(StopReason.CONVERGED, self.start.ranks))
+        if scale is None:  # zero on every sample (twice): the zero tensor (or no correction)
+            self.state.T = [
+                torch.zeros(1, n, 1, dtype=self.dtype, device=self.device) for n in self.grid.shape
+            ]
+            self.cores = list(self.state.T)
+            if self.offset is None:
+                self.error = 0.0
+            self.history.append((0, self.ev.evaluations, self.error, 1))
+            return self._finish(StopReason.CONVERGED)
+        tol = cfg.pivot_tol * cfg.eps * scale
+        # residuals below this are rounding noise of the interpolation; pivots there are junk
+        floor = max(256 * torch.finfo(self.dtype).eps * self.val.scale, 1e-4 * cfg.eps * scale)
+        check = math.inf if cfg.pivot_check is None else cfg.pivot_check * cfg.eps * scale
+        blocks = [cfg.kick_rank] * (d + 1)
+        forward = True
+        prev = None
+        changed = True
+        while True:
+            if changed:
+                pred = self._measure()
+            ranks = state.ranks()
+            stop_cb = bool(self.callback(self._info(None, ranks))) if self.callback else False
+            # A sweep that still found large residuals may have left sparse error that the
+            # validation sample missed: then one more sweep must come back (nearly) empty.
+            if self.error <= cfg.eps and state.max_pivot <= check:
+                return self._finish(StopReason.CONVERGED)
+            if cfg.change_tol is not None and prev is not None and changed:
+                den = float(torch.linalg.vector_norm(pred))
+                change = float(torch.linalg.vector_norm(pred - prev)) / max(den, 1e-300)
+                if change < cfg.change_tol:
+                    return self._finish(StopReason.STALLED)
+            prev = pred
+            if stop_cb:
+                return self._finish(StopReason.CALLBACK)
+            if self.sweeps >= cfg.max_sweeps:
+                return self._finish(StopReason.MAX_SWEEPS)
+            state.max_pivot = 0.0
+            added = 0
+            h = self.history
+            if len(h) >= 3 and h[-1][2] > 0.5 * h[-2][2]:
+                # the last sweep did little: look for error the local searches cannot see
+                added += self._global(tol, h[-1][1] - h[-2][1])
+            bonds = range(1, d) if forward else range(d - 1, 0, -1)
+            checking = self.error <= cfg.eps  # only confirming: a light sweep
+            for b in bonds:
+                k = state.visit(b, 1 if checking else blocks[b], tol, cfg.max_rank)
+                added += k
+                if k >= blocks[b]:
+                    blocks[b] = min(2 * blocks[b], cfg.max_block)
+                elif k == 0:
+                    blocks[b] = max(cfg.kick_rank, blocks[b] // 2)
+            self.sweeps += 1
+            forward = not forward
+            changed = added > 0
+            if added == 0 and self.error > cfg.eps:  # nothing changed: the error still holds
+                if all(_saturated(state, b, cfg.max_rank) for b in range(1, d)):
+                    return self._finish(StopReason.MAX_RANK)
+                if tol <= floor:
+                    capped = any(state.rank(b) >= cfg.max_rank for b in range(1, d))
+                    return self._finish(StopReason.MAX_RANK if capped else StopReason.STALLED)
+                # every residual seen is below tol but the error is not: look closer
+                tol = max(floor, tol * min(0.25, max(0.02, cfg.eps / self.error)))
+
+    def _global(self, tol: float, last_cost: int) -> int:
+        """Global pivots at the worst points of a fresh random sample (see ``add_points``).
+
+        The sample costs about an eighth of the last sweep's evaluations.
+        """
+        cfg = self.cfg
+        n = min(max(last_cost // 8, 32), cfg.n_validation)
+        idx = self.grid.random_indices(n, self.gen)
+        y = self.ev(idx)
+        err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
+        order = err.argsort(descending=True)[: 2 * cfg.kick_rank]
+        order = order[err[order] > tol]
+        if order.numel() == 0:
+            return 0
+        return self.state.add_points(idx[order], tol, cfg.max_rank)
+
+
+def _saturated(state: TCIState, b: int, max_rank: int) -> bool:
+    rl, rb, rr = state.rank(b - 1), state.rank(b), state.rank(b + 1)
+    n_l, n_r = state.shape[b - 1], state.shape[b]
+    return rb >= min(max_rank, rl * n_l, n_r * rr)
