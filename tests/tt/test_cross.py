@@ -273,14 +273,15 @@ def test_constant_function_is_exact():
 
 
 def test_zero_trap_function_flat_almost_everywhere():
-    # zero on ~97% of the grid, a bump elsewhere: random starts see mostly zeros
+    # zero on ~99.6% of the grid, a bump elsewhere: random starts see mostly zeros
     grid = _uniform_grid(5, 16)
     fn = lambda x: torch.clamp(1.0 - 4.0 * ((x - 0.3) ** 2).sum(1), min=0.0) ** 2  # noqa: E731
-    idx = _all_indices(grid.shape)
+    idx = grid.random_indices(100_000, torch.Generator().manual_seed(8))
     want = fn(grid.values(idx))
-    assert float((want > 0).double().mean()) < 0.05
+    assert float((want > 0).double().mean()) < 0.01
     tt, info = cross(fn, grid, eps=1e-4, max_sweeps=40)
-    assert float(_dense(tt).abs().max()) > 0.5
+    assert float(eval_indices(tt, idx).abs().max()) > 0.5
+    # 1,000 validation points hold only a few points of the bump, so the guarantee is loose
     assert _rel(eval_indices(tt, idx), want) < 5e-3
 
 
@@ -388,10 +389,10 @@ def test_warm_start_with_an_added_term():
     _, cold = cross(f2, grid, eps=eps)
     idx = grid.random_indices(3000, torch.Generator().manual_seed(6))
     want = f2(grid.values(idx))
-    for mode in ("sets", "correction"):
-        tt, info = cross(f2, grid, eps=eps, start=t1, warm_start=mode)
-        assert info.warm == mode and info.stop_reason is StopReason.CONVERGED
-        assert info.evaluations < 0.85 * cold.evaluations
-        assert _rel(eval_indices(tt, idx), want) < 3 * eps
+    # the added term raises the ranks, so new pivots are needed, but fewer sweeps than cold
+    tt, info = cross(f2, grid, eps=eps, start=t1)
+    assert info.warm == "sets" and info.stop_reason is StopReason.CONVERGED
+    assert info.evaluations < 0.8 * cold.evaluations
+    assert _rel(eval_indices(tt, idx), want) < 3 * eps
     capped, _ = cross(f2, grid, eps=eps, start=t1, max_rank=3)
     assert max(capped.ranks) <= 3

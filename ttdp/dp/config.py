@@ -49,6 +49,10 @@ class SolverConfig:
             authors' code).
         warm_start: start each value cross from the previous value TT and each advantage
             cross from the previous advantage TT.
+        warm_rank_fraction: a warm start is truncated to at most this fraction of the rank cap
+            (cross only adds pivots, so a start at the cap could not adapt), in ``(0, 1]``.
+        retry_factor: a warm-started cross whose validation error exceeds ``retry_factor``
+            times its ``eps`` is redone from a cold start.
         cache_policy: remember ``pi^k(s)`` per grid state within an iteration, so the ``n_v``
             value updates never recompute the argmax at a state already seen.
         kick_rank: rank enrichment per cross sweep (``None``: the cross default).
@@ -71,6 +75,8 @@ class SolverConfig:
     seed: int = 0
     reward_scaling: RewardScaling = RewardScaling.NONE
     warm_start: bool = True
+    warm_rank_fraction: float = 0.5
+    retry_factor: float = 10.0
     cache_policy: bool = True
     kick_rank: int | None = None
 
@@ -112,6 +118,10 @@ class SolverConfig:
             raise ValueError(
                 f"argument 'reward_scaling': expected 'none' or 'dt', got {self.reward_scaling!r}"
             ) from None
+        check_probability("warm_rank_fraction", self.warm_rank_fraction)
+        if self.warm_rank_fraction == 0:
+            raise ValueError("argument 'warm_rank_fraction': expected a number in (0, 1], got 0")
+        check_positive("retry_factor", self.retry_factor)
         if self.kick_rank is not None:
             check_int("kick_rank", self.kick_rank, minimum=1)
         for name in ("warm_start", "cache_policy"):

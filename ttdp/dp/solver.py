@@ -23,6 +23,7 @@ import dataclasses
 import os
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 import torch
 
@@ -85,15 +86,39 @@ class _Context:
     def value_at(self, v: TT, s_tt: torch.Tensor) -> torch.Tensor:
         return eval_points(v, s_tt, out_of_range="clamp", max_batch=self.cfg.max_batch)
 
-    def cross(self, fn, grid, *, eps, max_rank, max_sweeps, seed, start):
+    def cross(self, fn, grid, *, eps, max_rank, max_sweeps, seed, start) -> _Fit:
+        """TT-Cross of ``fn`` on ``grid``, warm-started from ``start`` where that helps."""
+        cfg = self.cfg
         kw = dict(eps=eps, max_rank=max_rank, max_sweeps=max_sweeps, seed=seed,
-                  max_batch=self.cfg.max_batch, dtype=self.dtype, device=self.device)
-        if self.cfg.kick_rank is not None:
-            kw["kick_rank"] = self.cfg.kick_rank
+                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device)
+        if cfg.kick_rank is not None:
+            kw["kick_rank"] = cfg.kick_rank
         # A zero TT (V^0) carries no pivot information: start such a cross cold.
-        if start is not None and (not self.cfg.warm_start or float(norm(start)) == 0.0):
+        if start is not None and (not cfg.warm_start or float(norm(start)) == 0.0):
             start = None
-        return cross(fn, grid, start=start, **kw)
+        if start is not None:
+            # Pivots are only ever added, so a start at the rank cap could not adapt to the new
+            # function: keep room for new pivots by truncating the start.
+            cap = max(1, int(cfg.warm_rank_fraction * max_rank))
+            if start.max_rank > cap:
+                start = tt_round(start, 0.0, max_rank=cap)
+        res = cross(fn, grid, start=start, **kw)
+        evals, sweeps = int(res.info.evaluations), int(res.info.sweeps)
+        if start is not None and not res.info.error <= cfg.retry_factor * eps:
+            # The warm start misled the cross (its validation error says so): redo it cold.
+            res = cross(fn, grid, start=None, **kw)
+            evals += int(res.info.evaluations)
+            sweeps += int(res.info.sweeps)
+        return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error))
+
+
+class _Fit(NamedTuple):
+    """A cross result with the work it took (both attempts if it was retried)."""
+
+    tt: TT
+    evaluations: int
+    sweeps: int
+    error: float
 
 
 class _Clock:
@@ -161,12 +186,12 @@ def _iteration(
             r, s1 = rows[:, ctx.m], rows[:, ctx.m + 1 :]
             return r + ctx.gamma * ctx.value_at(v_old, s1)
 
-        res = ctx.cross(bellman, ctx.grid_s, eps=cfg.eps_v, max_rank=cfg.max_rank_v,
+        fit = ctx.cross(bellman, ctx.grid_s, eps=cfg.eps_v, max_rank=cfg.max_rank_v,
                         max_sweeps=cfg.max_sweeps_v, seed=seeds[1 + j], start=v_old)
-        v = res.tt.with_grid(ctx.grid_s)
-        clock.evals["value"] += int(res.info.evaluations)
-        err_v = float(res.info.error)
-        sweeps_v += int(res.info.sweeps)
+        v = fit.tt
+        clock.evals["value"] += fit.evaluations
+        err_v = fit.error
+        sweeps_v += fit.sweeps
     clock.seconds["value"] = time.perf_counter() - t0 - clock.seconds["policy"]
 
     # Advantage of every (state, action) pair under V^k.
@@ -177,10 +202,10 @@ def _iteration(
         r, s1 = ctx.model(s_tt, a_tt)
         return r + ctx.gamma * ctx.value_at(v, s1) - ctx.value_at(v, s_tt)
 
-    res = ctx.cross(advantage, ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
-                    max_sweeps=cfg.max_sweeps_a, seed=seeds[-1], start=a_prev)
-    a_hat = res.tt.with_grid(ctx.grid_sa)
-    clock.evals["advantage"] = int(res.info.evaluations)
+    fit_a = ctx.cross(advantage, ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
+                      max_sweeps=cfg.max_sweeps_a, seed=seeds[-1], start=a_prev)
+    a_hat = fit_a.tt
+    clock.evals["advantage"] = fit_a.evaluations
     if cfg.alpha < 1.0:
         a = tt_round(a_hat * cfg.alpha + a_prev * (1.0 - cfg.alpha), cfg.eps_a,
                      max_rank=cfg.max_rank_a).with_grid(ctx.grid_sa)
@@ -200,9 +225,9 @@ def _iteration(
         total_seconds=time.perf_counter() - t_start,
         value_mean=float(mean(v)),
         cross_error_v=err_v,
-        cross_error_a=float(res.info.error),
+        cross_error_a=fit_a.error,
         sweeps_v=sweeps_v,
-        sweeps_a=int(res.info.sweeps),
+        sweeps_a=fit_a.sweeps,
     )
     return v, a, rec
 
@@ -285,7 +310,6 @@ def solve(
             seed0 = int(torch.randint(0, _SEED_HIGH, (1,), generator=rng))
             a = ctx.cross(_reward_fn(ctx), ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
                           max_sweeps=cfg.max_sweeps_a, seed=seed0, start=None).tt
-            a = a.with_grid(ctx.grid_sa)
         if checkpoint is not None:
             save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, None), checkpoint)
 

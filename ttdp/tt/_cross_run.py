@@ -11,35 +11,29 @@ from ._cross_eval import BudgetExhausted, Evaluator
 from ._cross_tci import TCIState
 from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
 from .evaluate import eval_indices
-from .ops import add as tt_add
 from .round import round as tt_round
 from .tensor import TT
 
 __all__ = ["Run"]
 
+_WEAK = 0.5
+
 
 class _Validation:
-    """Held-out points, the values of f there, and the relative error of a TT on them.
-
-    With an ``offset`` TT (correction mode) predictions are of ``f - offset`` and the offset's
-    values are added back, so errors stay relative to ``f``.
-    """
+    """Held-out points, the values of f there, and the relative error of a TT on them."""
 
     def __init__(self, idx: torch.Tensor, y: torch.Tensor, max_batch: int) -> None:
         self.idx, self.y = idx, y
         self.keep = torch.ones(y.shape[0], dtype=torch.bool, device=y.device)
         self.max_batch = max_batch
         self.scale = 0.0  # fallback denominator when f vanishes on the set
-        self.offset: torch.Tensor | None = None  # offset TT at idx
 
     def exclude(self, x: torch.Tensor) -> None:
         """Drop points equal to multi-index ``x`` (it became a pivot, so it is not held out)."""
         self.keep &= ~(self.idx == x).all(dim=1)
 
-    def predict(self, cores: list[torch.Tensor], full: bool = False) -> torch.Tensor:
-        """Values of the TT at the points, plus the offset unless ``full`` (a TT of f itself)."""
-        p = eval_indices(TT(cores), self.idx, max_batch=self.max_batch)
-        return p if full or self.offset is None else p + self.offset
+    def predict(self, cores: list[torch.Tensor]) -> torch.Tensor:
+        return eval_indices(TT(cores), self.idx, max_batch=self.max_batch)
 
     def error(self, pred: torch.Tensor) -> float:
         y, p = self.y[self.keep], pred[self.keep]
@@ -50,17 +44,6 @@ class _Validation:
         if den == 0.0:
             return 0.0 if num == 0.0 else math.inf
         return num / den
-
-
-class _Shifted:
-    """The cached evaluator of f, minus a TT: what the interpolation sees in correction mode."""
-
-    def __init__(self, ev: Evaluator, offset: TT, max_batch: int) -> None:
-        self.ev, self.offset, self.max_batch = ev, offset, max_batch
-        self.device, self.dtype = ev.device, ev.dtype
-
-    def __call__(self, idx: torch.Tensor) -> torch.Tensor:
-        return self.ev(idx) - eval_indices(self.offset, idx, max_batch=self.max_batch)
 
 
 class Run:
@@ -87,7 +70,6 @@ class Run:
         self.sweeps = 0
         self.cores: list[torch.Tensor] | None = None
         self.error = math.inf
-        self.offset: TT | None = None  # correction mode: the TCI interpolates f - offset
         self.warm: str | None = None
 
     # ----- bookkeeping ----------------------------------------------------------------------
@@ -120,7 +102,7 @@ class Run:
             if self.start is not None:
                 tt = self.start.to(self.device, self.dtype).with_grid(self.grid)
                 if self.val is not None:
-                    self.error = self.val.error(self.val.predict(tt.cores, full=True))
+                    self.error = self.val.error(self.val.predict(tt.cores))
             else:
                 tt = TT(
                     [
@@ -131,19 +113,16 @@ class Run:
                 )
             return CrossResult(tt, self._info(stop, tt.ranks))
         tt = TT(self.cores, self.grid)
-        if self.offset is not None:
-            tt = tt_add(self.offset, tt)
-        if (self.cfg.round or self.offset is not None) and tt.d > 1:
+        if self.cfg.round and tt.d > 1:
             tt = self._round(tt)
         return CrossResult(tt, self._info(stop, tt.ranks))
 
     def _round(self, tt: TT) -> TT:
         limit = max(self.cfg.eps, self.error)
-        fracs = (0.5, 0.1, 0.0) if self.cfg.round else (0.0,)
-        for frac in fracs:
+        for frac in (0.5, 0.1, 0.0):
             cand = tt_round(tt, self.cfg.eps * frac, self.cfg.max_rank)
-            err = self.val.error(self.val.predict(cand.cores, full=True))
-            if err <= limit or frac == 0.0:
+            err = self.val.error(self.val.predict(cand.cores))
+            if err <= limit:
                 self.error = err
                 return cand
         return tt
@@ -164,38 +143,29 @@ class Run:
         idx = grid.random_indices(cfg.n_validation, self.gen)
         self.val = _Validation(idx, self.ev(idx), cfg.max_batch)
         y = self.val.y
-        mode = None
         if self.start is not None:
             start = self.start.to(self.device, self.dtype).with_grid(self.grid)
             self.start = start
             ps = eval_indices(start, idx, max_batch=cfg.max_batch)
             den = float(torch.linalg.vector_norm(y))
             change = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
-            mode = cfg.warm_start
             if change <= cfg.eps and start.max_rank <= cfg.max_rank:
-                mode = "unchanged"
-            self.warm = mode
-        if mode == "unchanged":  # the start is already within eps on the held-out points
-            self.error = change
-            self.history.append((0, self.ev.evaluations, change, start.max_rank))
-            return None
-        if mode == "sets":
+                # already within eps on the held-out points: nothing to do
+                self.warm, self.error = "unchanged", change
+                self.history.append((0, self.ev.evaluations, change, start.max_rank))
+                return None
+            self.warm = "sets"
             self.state.set_from_tt(start.cores, cfg.max_rank)
         else:
-            if mode == "correction":
-                self.offset = start
-                self.val.offset = ps
-                self.state.ev = _Shifted(self.ev, start, cfg.max_batch)
-                y = y - ps
             pool_idx, pool_y = idx, y
             # A flat sample proves little (the zero trap): look once more before believing it.
             if bool(pool_y.max() == pool_y.min()):
                 extra = grid.random_indices(cfg.n_validation, self.gen)
                 pool_idx = torch.cat([pool_idx, extra])
-                pool_y = torch.cat([pool_y, self.state.ev(extra)])
+                pool_y = torch.cat([pool_y, self.ev(extra)])
             amax = int(pool_y.abs().argmax())
             if float(pool_y[amax].abs()) == 0.0:
-                self.error = self.val.error(self.val.offset) if self.offset is not None else 0.0
+                self.error = 0.0
                 return None
             seed = pool_idx[amax]
             self.state.set_point(seed)
@@ -213,14 +183,12 @@ class Run:
         d = self.grid.d
         if self.warm == "unchanged":
             return CrossResult(self.start, self._info(StopReason.CONVERGED, self.start.ranks))
-        if scale is None:  # zero on every sample (twice): the zero tensor (or no correction)
+        if scale is None:  # zero on every sample, twice: the zero tensor
             self.state.T = [
                 torch.zeros(1, n, 1, dtype=self.dtype, device=self.device) for n in self.grid.shape
             ]
             self.cores = list(self.state.T)
-            if self.offset is None:
-                self.error = 0.0
-            self.history.append((0, self.ev.evaluations, self.error, 1))
+            self.history.append((0, self.ev.evaluations, 0.0, 1))
             return self._finish(StopReason.CONVERGED)
         tol = cfg.pivot_tol * cfg.eps * scale
         # residuals below this are rounding noise of the interpolation; pivots there are junk
@@ -252,11 +220,13 @@ class Run:
             state.max_pivot = 0.0
             added = 0
             h = self.history
-            if len(h) >= 3 and h[-1][2] > 0.5 * h[-2][2]:
-                # the last sweep did little: look for error the local searches cannot see
-                added += self._global(tol, h[-1][1] - h[-2][1])
-            bonds = range(1, d) if forward else range(d - 1, 0, -1)
             checking = self.error <= cfg.eps  # only confirming: a light sweep
+            weak = not changed or (len(h) >= 3 and h[-1][2] > _WEAK * h[-2][2])
+            if weak and not checking and self.sweeps > 0:
+                # the last sweep did little: look for error the local searches cannot see
+                last = h[-1][1] - h[-2][1] if len(h) >= 2 else self.ev.evaluations
+                added += self._global(tol, last)
+            bonds = range(1, d) if forward else range(d - 1, 0, -1)
             for b in bonds:
                 k = state.visit(b, 1 if checking else blocks[b], tol, cfg.max_rank)
                 added += k

@@ -1,11 +1,15 @@
 """TT-Cross: a tensor train of a black-box function on a grid, from few function evaluations.
 
-``cross(fn, grid)`` builds a rank-adaptive tensor cross interpolation (nested pivots, grown by
-a residual search on two-site matrices; see :mod:`ttdp.tt._cross_tci`), checks it after every
-sweep on a held-out random validation set, stops when the relative error there is at most
-``eps``, and finally recompresses the result by SVD rounding. Every grid point is evaluated at
-most once per run (cache), in calls of at most ``max_batch`` points. A warm start from a previous
-TT takes its index sets (maxvol on its cores) and usually needs a single pass of evaluations.
+``cross(fn, grid)`` builds a rank-adaptive tensor cross interpolation with nested pivots
+(:mod:`ttdp.tt._cross_tci`): pivots are only ever added, each costing one row and one column of
+a two-site matrix, found by a residual search on those matrices, plus global pivots through
+the worst points of a fresh random sample when the local searches stall. After every sweep the
+TT is checked on a held-out random validation set; the run stops when the relative error there
+is at most ``eps`` (and the last sweep found no large residual), then the result is recompressed
+by SVD rounding. Every grid point is evaluated at most once per run (cache), in calls of at most
+``max_batch`` points. A warm start from a previous TT takes its index sets (maxvol on its cores)
+and ranks, and usually needs a single pass of evaluations; a start already within ``eps`` comes
+back for the price of the validation set.
 """
 
 from __future__ import annotations
@@ -30,8 +34,8 @@ class StopReason(Enum):
     """Why :func:`cross` stopped."""
 
     CONVERGED = "converged"  # validation error <= eps
-    STALLED = "stalled"  # no pivot above machine precision left, or change below change_tol
-    MAX_RANK = "max_rank"  # error > eps and every bond that could grow is at max_rank
+    STALLED = "stalled"  # no residual above the noise floor found, or change below change_tol
+    MAX_RANK = "max_rank"  # error > eps and the bonds that could still grow are at max_rank
     MAX_SWEEPS = "max_sweeps"
     MAX_EVALUATIONS = "max_evaluations"  # the next request would exceed the budget
     CALLBACK = "callback"
@@ -62,14 +66,6 @@ class CrossConfig:
             guards against sparse error that the validation set misses); ``None``: off.
         round: recompress the result by SVD rounding (kept only if the validation error stays
             within ``max(eps, error before rounding)``).
-        warm_start: how ``start`` is used. ``"sets"``: its index sets and ranks start the
-            interpolation of ``f`` (a single pass over its fibers when ``f`` changed little:
-            shifted, rescaled, deformed); ``"correction"``: interpolate ``f - start`` to
-            ``eps`` relative to ``f`` and return ``start`` plus that, rounded, which pays only
-            when the change is an additive term of low rank (a shifted or deformed function
-            differs from the start by a term of about twice its rank: use ``"sets"``). In both
-            modes a start already within ``eps`` of ``f`` on the validation set is returned as
-            it is, for ``n_validation`` evaluations.
         seed: seed of the random choices (validation set, exploration).
         dtype: float dtype of values, cores and the points passed to ``fn``.
         device: device of all work; default: the device of ``start``, else CPU.
@@ -88,7 +84,6 @@ class CrossConfig:
     pivot_tol: float = 1.0
     pivot_check: float | None = 100.0
     round: bool = True
-    warm_start: Literal["sets", "correction"] = "sets"
     seed: int = 0
     dtype: torch.dtype = torch.float64
     device: str | torch.device | None = None
@@ -105,10 +100,6 @@ class CrossConfig:
         check_positive("pivot_tol", self.pivot_tol)
         if self.pivot_check is not None:
             check_positive("pivot_check", self.pivot_check)
-        if self.warm_start not in ("sets", "correction"):
-            raise ValueError(
-                f"argument 'warm_start': expected 'sets' or 'correction', got {self.warm_start!r}"
-            )
         if self.inputs not in ("points", "indices"):
             raise ValueError(
                 f"argument 'inputs': expected 'points' or 'indices', got {self.inputs!r}"
@@ -143,8 +134,9 @@ class CrossInfo:
         fn_calls: calls of ``fn`` (each at most ``max_batch`` points).
         fn_seconds: wall time spent inside ``fn``.
         history: ``(sweep, evaluations, error, max_rank)`` after each sweep (sweep 0: start).
-        warm: how ``start`` was used: ``None`` (no start), ``"sets"``, ``"correction"`` or
-            ``"unchanged"`` (returned as it is).
+        warm: how ``start`` was used: ``None`` (no start), ``"sets"`` (its index sets and
+            ranks started the run) or ``"unchanged"`` (within ``eps`` on the validation set
+            already, returned as it is).
     """
 
     evaluations: int

@@ -62,6 +62,15 @@ class RewardConfig:
         sigma_p: authors cost position scale [m].
         sigma_theta: authors cost angle scale [rad].
         switch_cost: authors cost added for a face switch (dimensionless).
+        boundary_weight: weight ``w_b`` of a smooth penalty near the edges of the block
+            domain, subtracted in both modes: ``w_b * (relu(d) / m)^2`` summed over x and y,
+            where ``d`` is how far the block centre is inside the outer band of width
+            ``m = boundary_margin``. 0 (default) is the paper's and the authors' setup, where
+            the DP only clamps next states into the grid; a positive weight makes the policy
+            keep clear of the boundary, which evaluation episodes treat as failure. It is
+            separable (a sum of univariate terms), so it adds little TT rank; a hard exit
+            penalty was tried and multiplied the ranks (see the notes).
+        boundary_margin: width of that band [m].
     """
 
     mode: RewardMode = "paper"
@@ -71,6 +80,8 @@ class RewardConfig:
     sigma_p: float = 0.5 * 0.01
     sigma_theta: float = 0.01 * math.pi
     switch_cost: float = 1.0
+    boundary_weight: float = 0.0
+    boundary_margin: float = 0.1
 
     def __post_init__(self) -> None:
         if self.mode not in ("paper", "authors"):
@@ -88,6 +99,8 @@ class RewardConfig:
         check_positive("sigma_p", self.sigma_p)
         check_positive("sigma_theta", self.sigma_theta)
         check_positive("switch_cost", self.switch_cost, allow_zero=True)
+        check_positive("boundary_weight", self.boundary_weight, allow_zero=True)
+        check_positive("boundary_margin", self.boundary_margin)
 
 
 def uniform_c(half_side: float) -> float:

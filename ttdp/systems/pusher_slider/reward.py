@@ -13,7 +13,7 @@ import torch
 from .dynamics import check_actions, check_states, step, wrap_angle
 from .params import PusherSliderParams, RewardConfig
 
-__all__ = ["RewardConfig", "reward", "is_switch"]
+__all__ = ["RewardConfig", "reward", "is_switch", "boundary_penalty"]
 
 
 def is_switch(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -39,6 +39,9 @@ def reward(
     the current and the next state (the next state from :func:`step` with ``params``; the
     angles are used as stored, i.e. unwrapped under the ``authors_code`` preset, as in [A]).
 
+    Both modes subtract the optional boundary penalty
+    ``w_b sum_{x,y} (relu(d) / m)^2`` (see :class:`RewardConfig`; off by default).
+
     Args:
         states: ``(N, 6)`` float ``[m, m, rad, m, m, face]``.
         actions: ``(N, 3)`` float ``[m/s, m/s, face]``.
@@ -63,12 +66,30 @@ def reward(
             [wx * states[:, 0], wy * states[:, 1], wt * wrap_angle(states[:, 2])], dim=1
         )
         speed = torch.linalg.vector_norm(actions[:, :2], dim=1)
-        return -torch.linalg.vector_norm(q, dim=1) * (
+        r = -torch.linalg.vector_norm(q, dim=1) * (
             1.0 + cfg.gamma1_switch * switch + cfg.gamma2_velocity * speed
         )
-    nxt = step(states, actions, params, validate=False)
-    e_p = 0.5 * (
-        torch.linalg.vector_norm(states[:, :2], dim=1) + torch.linalg.vector_norm(nxt[:, :2], dim=1)
-    )
-    e_t = 0.5 * (states[:, 2].abs() + nxt[:, 2].abs())
-    return -(0.5 * e_p / cfg.sigma_p + 0.5 * e_t / cfg.sigma_theta + cfg.switch_cost * switch)
+    else:
+        nxt = step(states, actions, params, validate=False)
+        e_p = 0.5 * (
+            torch.linalg.vector_norm(states[:, :2], dim=1)
+            + torch.linalg.vector_norm(nxt[:, :2], dim=1)
+        )
+        e_t = 0.5 * (states[:, 2].abs() + nxt[:, 2].abs())
+        r = -(0.5 * e_p / cfg.sigma_p + 0.5 * e_t / cfg.sigma_theta + cfg.switch_cost * switch)
+    if cfg.boundary_weight > 0:
+        r = r - cfg.boundary_weight * boundary_penalty(states, params, cfg.boundary_margin)
+    return r
+
+
+def boundary_penalty(
+    states: torch.Tensor, params: PusherSliderParams, margin: float
+) -> torch.Tensor:
+    """``(N,)`` sum over x and y of ``(relu(d) / margin)^2``, with ``d`` the depth of the block
+    centre inside the outer band of width ``margin`` [m] of the block domain (0 inside)."""
+    out = torch.zeros_like(states[:, 0])
+    for col, (lo, hi) in ((0, params.s_x_bounds), (1, params.s_y_bounds)):
+        x = states[:, col]
+        d = torch.relu(torch.maximum(lo + margin - x, x - (hi - margin)))
+        out = out + (d / margin) ** 2
+    return out
