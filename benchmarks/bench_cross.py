@@ -94,7 +94,8 @@ FUNCTIONS: dict[str, tuple[str, Callable, Grid]] = {
 
 # Caps keep the hard function (e) from running for minutes per repeat.
 TNTORCH_MAX_ITER: dict[str, int] = {}  # its default 25 sweeps everywhere (about 15 s on e)
-TENEVA_MAX_EVALS = {"e": 2_000_000}  # 1,000,000 elsewhere
+TENEVA_MAX_EVALS = {"e": 1_000_000}  # 1,000,000 elsewhere too
+TENEVA_MAX_SECONDS = 8.0  # checked after each sweep (a sweep on e takes several s)
 TTDP_MAX_SWEEPS = 60
 
 
@@ -155,18 +156,24 @@ def run_teneva(name, fn, grid, eps, test_idx, seed):
 
     info: dict = {}
     t0 = time.perf_counter()
+
+    def time_cap(y, info, opts) -> bool:  # called by teneva after each sweep
+        return time.perf_counter() - t0 > TENEVA_MAX_SECONDS
+
     y0 = teneva.rand(list(grid.shape), 1, seed=seed)
-    y = teneva.cross(
-        f,
-        y0,
-        m=TENEVA_MAX_EVALS.get(name, 1_000_000),
-        e=eps,
-        nswp=50,
-        dr_min=1,
-        dr_max=2,
-        info=info,
-        cache={},
-    )
+    with np.errstate(all="ignore"):  # its zero trap divides by zero norms
+        y = teneva.cross(
+            f,
+            y0,
+            m=TENEVA_MAX_EVALS.get(name, 1_000_000),
+            e=eps,
+            nswp=50,
+            dr_min=1,
+            dr_max=2,
+            info=info,
+            cache={},
+            cb=time_cap,
+        )
     y = teneva.truncate(y, eps)
     dt = time.perf_counter() - t0
     pred = torch.as_tensor(teneva.get_many(y, test_idx.numpy()))
@@ -280,12 +287,12 @@ def render(rows, peers, notes, repeats, threads, load0, load1, total) -> str:
         f"`cross(..., eps=eps, rmax={MAX_RANK}, max_iter=25, val_size=1000)` (max_iter = 25 is "
         f"its default and the cap). teneva `cross(f, rand(n, 1), m=1e6, e=eps, nswp=50, "
         f"dr_min=1, dr_max=2, cache={{}})` then `truncate(Y, eps)`, cap m = "
-        f"{TENEVA_MAX_EVALS['e']:,} on (e).",
+        f"{TENEVA_MAX_EVALS['e']:,} on (e), and a {TENEVA_MAX_SECONDS:.0f} s cap (callback "
+        "after each sweep).",
         "",
     ]
     head = (
-        "| f | eps | method | evals | seconds | max rank | error | stop | ratio evals "
-        "| ratio s |"
+        "| f | eps | method | evals | seconds | max rank | error | stop | ratio evals | ratio s |"
     )
     lines += [head, "|---|---:|---|---:|---:|---:|---:|---|---:|---:|"]
     for name, eps, res in rows:

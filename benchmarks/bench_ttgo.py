@@ -8,7 +8,7 @@ optimality gap against brute force over all 10,000 action combinations, for TTGO
 brute force (every action combination per state, vectorized: one GEMM of the left vectors
 with the precomputed (r, 10000) action matrix, i.e. ``ttdp.optim.EXACT``).
 
-Usage: ``python benchmarks/bench_ttgo.py [--threads 1,2] [--quick] [--no-write]``. Writes the
+Usage: ``python benchmarks/bench_ttgo.py [--threads 1] [--quick] [--no-write]``. Writes the
 ``## TTGO`` section of benchmarks/RESULTS.md (only that section).
 """
 
@@ -319,7 +319,12 @@ def write_section(text: str) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", default="1,2", help="torch thread counts to time (default 1,2)")
+    p.add_argument(
+        "--threads",
+        default="1",
+        help="comma-separated torch thread counts to time (default 1: on the shared 2-core "
+        "machine, 2 threads ran 10-100x slower whenever other jobs were running)",
+    )
     p.add_argument("--quick", action="store_true", help="ranks 10/30, batches up to 10,000")
     p.add_argument("--no-write", action="store_true", help="print only")
     a = p.parse_args()

@@ -61,3 +61,24 @@ def test_reward_and_success():
 def test_state_order_preset():
     prob = CP.make_problem("tiny", state_order=(2, 3, 0, 1))
     assert prob.tt_state_grid.names == ("theta", "theta_dot", "x", "x_dot")
+
+
+def test_tt_policy_swings_up_from_the_bottom():
+    """TT solver on the tiny preset (7 x 7 x 21 x 15 states, 5 forces); closed loop from the
+    bottom (and three perturbed bottom starts) must hold the pole within 0.3 rad of upright
+    over the last second of an 8 s rollout."""
+    from ttdp.dp import Policy, solve
+
+    pr = CP.PRESETS["tiny"]
+    prob = CP.make_problem("tiny")
+    sol = solve(prob, pr.solver)
+    pol = Policy(sol)
+    x = torch.tensor([[0.0, 0.0, math.pi, 0.0], [0.0, 0.0, math.pi - 1e-3, 0.0],
+                      [0.5, 0.0, -math.pi + 0.1, 0.0], [-0.5, 0.2, 3.0, 0.3]],
+                     dtype=torch.float64)
+    traj = [x]
+    for _ in range(int(round(pr.horizon / pr.params.dt))):
+        x = prob.step(x, pol.act(x))
+        traj.append(x)
+    ok = CP.success(torch.stack(traj), pr.params)
+    assert ok.all(), ok.tolist()

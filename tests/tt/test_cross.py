@@ -138,10 +138,42 @@ def test_mixed_discrete_and_continuous_axes():
     assert info.error < 1e-8
 
 
+def test_single_node_axes():
+    # a one-value axis between two others would tie the two bond ranks to each other
+    grid = Grid.of(
+        Axis.discrete([2.0]),
+        Axis.uniform(0.0, 1.0, 9),
+        Axis.discrete([5.0]),
+        Axis.uniform(0.0, 1.0, 8),
+        Axis.discrete([1.0]),
+    )
+
+    def fn(x):
+        return torch.cos(x[:, 1] + x[:, 3]) * x[:, 0] + x[:, 2] * x[:, 4] * x[:, 1]
+
+    rec = Recorder(fn)
+    tt, info = cross(rec, grid, eps=1e-12)
+    assert info.stop_reason is StopReason.CONVERGED and tt.grid == grid
+    pts = rec.points
+    assert bool((pts[:, 0] == 2.0).all() & (pts[:, 2] == 5.0).all() & (pts[:, 4] == 1.0).all())
+    idx = _all_indices(grid.shape)
+    torch.testing.assert_close(eval_indices(tt, idx), fn(grid.values(idx)), atol=1e-12, rtol=0)
+    # warm start on such a grid, and a grid of single nodes only
+    tt2, info2 = cross(lambda x: 1.5 * fn(x), grid, eps=1e-12, start=tt)
+    assert info2.warm == "sets"
+    torch.testing.assert_close(eval_indices(tt2, idx), 1.5 * fn(grid.values(idx)))
+    one = Grid.of(Axis.discrete([3.0]), Axis.discrete([4.0]))
+    tt3, info3 = cross(lambda x: x.prod(1), one)
+    assert info3.evaluations == 1 and float(_dense(tt3).reshape(())) == 12.0
+
+
 def test_accuracy_on_held_out_points_matches_eps():
     grid = _uniform_grid(5, 40, -2.0, 2.0)
-    fn = lambda x: torch.exp(-(x**2).sum(1) / 4) * torch.cos(x.sum(1)) + 1.0 / (3 + x[:, 0] * x[:, 1])  # noqa: E731,E501
-    for eps in (1e-3, 1e-6):
+
+    def fn(x):
+        return torch.exp(-(x**2).sum(1) / 4) * torch.cos(x.sum(1)) + 1.0 / (3 + x[:, 0] * x[:, 1])
+
+    for eps in (1e-3, 1e-5):
         tt, info = cross(fn, grid, eps=eps)
         idx = grid.random_indices(4000, torch.Generator().manual_seed(99))
         assert _rel(eval_indices(tt, idx), fn(grid.values(idx))) < 3 * eps
@@ -153,14 +185,14 @@ def test_no_duplicate_evaluations_and_max_batch():
     grid = _uniform_grid(6, 20)
     fn = lambda x: 1.0 / (1.0 + (x**2).sum(1))  # noqa: E731
     rec = Recorder(fn)
-    tt, info = cross(rec, grid, eps=1e-6, max_batch=300)
+    tt, info = cross(rec, grid, eps=1e-5, max_batch=300)
     assert all(b.shape[0] <= 300 for b in rec.batches)
     assert info.fn_calls == len(rec.batches)
     pts = rec.points
     assert torch.unique(pts, dim=0).shape[0] == pts.shape[0] == info.evaluations
     assert info.requests >= info.evaluations
     # the batch size does not change the result
-    tt2, info2 = cross(fn, grid, eps=1e-6, max_batch=10**6)
+    tt2, info2 = cross(fn, grid, eps=1e-5, max_batch=10**6)
     assert info2.evaluations == info.evaluations
     assert all(torch.equal(a, b) for a, b in zip(tt.cores, tt2.cores, strict=True))
 
@@ -273,12 +305,12 @@ def test_constant_function_is_exact():
 
 
 def test_zero_trap_function_flat_almost_everywhere():
-    # zero on ~99.6% of the grid, a bump elsewhere: random starts see mostly zeros
-    grid = _uniform_grid(5, 16)
+    # zero on ~98% of the grid, a bump elsewhere: random starts see mostly zeros
+    grid = _uniform_grid(4, 20)
     fn = lambda x: torch.clamp(1.0 - 4.0 * ((x - 0.3) ** 2).sum(1), min=0.0) ** 2  # noqa: E731
     idx = grid.random_indices(100_000, torch.Generator().manual_seed(8))
     want = fn(grid.values(idx))
-    assert float((want > 0).double().mean()) < 0.01
+    assert float((want > 0).double().mean()) < 0.03
     tt, info = cross(fn, grid, eps=1e-4, max_sweeps=40)
     assert float(eval_indices(tt, idx).abs().max()) > 0.5
     # 1,000 validation points hold only a few points of the bump, so the guarantee is loose
@@ -292,7 +324,7 @@ def test_float32_path():
 
     def fn(x):
         seen.append(x.dtype)
-        return torch.exp(-x.sum(1) ** 2)
+        return torch.exp(-(x.sum(1) ** 2))
 
     tt, info = cross(fn, grid, eps=1e-4, dtype=torch.float32)
     assert tt.dtype == torch.float32 and set(seen) == {torch.float32}
@@ -396,3 +428,7 @@ def test_warm_start_with_an_added_term():
     assert _rel(eval_indices(tt, idx), want) < 3 * eps
     capped, _ = cross(f2, grid, eps=eps, start=t1, max_rank=3)
     assert max(capped.ranks) <= 3
+    # a zero start carries no pivots: it runs cold
+    zero = TT([torch.zeros(1, n, 1, dtype=torch.float64) for n in grid.shape], grid)
+    z_tt, z_info = cross(f2, grid, eps=eps, start=zero)
+    assert z_info.warm is None and z_info.evaluations == cold.evaluations

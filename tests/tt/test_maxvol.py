@@ -46,7 +46,7 @@ def test_maxvol_close_to_global_maximum_on_small_matrix():
     piv, _ = maxvol(a, tol=1.0)
     best = max(_det(a, rows) for rows in itertools.combinations(range(9), 3))
     # a local maximum with tol = 1 is within r^(r/2) of the global one; usually equal
-    assert _det(a, piv.tolist()) >= best / 3 ** 1.5
+    assert _det(a, piv.tolist()) >= best / 3**1.5
 
 
 def test_maxvol_batched_equals_one_by_one():

@@ -136,7 +136,7 @@ def search(
     dev = left.device
     v = left.unsqueeze(1)  # (B, P, r)
     hist = torch.empty(b, 1, 0, dtype=torch.long, device=dev)
-    shifted = plan.steps and plan.transform in ("shift", "shift_square")
+    shifted = bool(plan.steps) and plan.transform in ("shift", "shift_square")
     lb = _lower_bound(plan, left) if shifted else None
     rows = torch.arange(b, device=dev).unsqueeze(1)
     for j, st in enumerate(plan.steps):

@@ -171,11 +171,18 @@ class CartPolePreset:
 
 
 PRESETS: dict[str, CartPolePreset] = {
+    # 7 x 7 x 21 x 15 states, 5 forces: swings up from the bottom after a few iterations.
     "tiny": CartPolePreset(
+        n_x=7, n_v=7, n_theta=21, n_omega=15, n_force=5, gamma=0.96, horizon=8.0,
+        params=CartPoleParams(dt=0.08),
+        solver=SolverConfig(eps_v=2e-3, eps_a=5e-3, max_rank_v=24, max_rank_a=40, n_v=8,
+                            max_sweeps_a=5, delta_max=5e-3, max_iterations=15),
+    ),
+    "small": CartPolePreset(
         n_x=13, n_v=13, n_theta=31, n_omega=21, n_force=9, gamma=0.96, horizon=8.0,
         params=CartPoleParams(dt=0.08),
-        solver=SolverConfig(eps_v=3e-4, eps_a=3e-4, max_rank_v=40, max_rank_a=40, n_v=4,
-                            delta_max=3e-4, max_iterations=40),
+        solver=SolverConfig(eps_v=1e-3, eps_a=1e-3, max_rank_v=60, max_rank_a=100, n_v=4,
+                            delta_max=1e-3, max_iterations=40),
     ),
     "default": CartPolePreset(
         solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=80, n_v=5,

@@ -103,10 +103,14 @@ class PointCache:
         if keys.shape[0] == 0:
             return
         (bk, bc, bv), (sk, sc, sv) = self._levels
-        sk, sc, sv = _merge(sk, keys[:, 0].contiguous(), (sc, keys[:, 1]), (sv, values))
-        if 8 * sk.shape[0] >= bk.shape[0] or bk.shape[0] < 2**16:
-            bk, bc, bv = _merge(bk, sk, (bc, sc), (bv, sv))
-            sk, sc, sv = sk[:0], sc[:0], sv[:0]
+        k0, k1 = keys[:, 0].contiguous(), keys[:, 1]
+        if bk.shape[0] < 2**16:  # small: one level is cheapest
+            bk, bc, bv = _merge(bk, k0, (bc, k1), (bv, values))
+        else:
+            sk, sc, sv = _merge(sk, k0, (sc, k1), (sv, values))
+            if 8 * sk.shape[0] >= bk.shape[0]:
+                bk, bc, bv = _merge(bk, sk, (bc, sc), (bv, sv))
+                sk, sc, sv = sk[:0], sc[:0], sv[:0]
         self._levels = [(bk, bc, bv), (sk, sc, sv)]
         self.size += keys.shape[0]
 
@@ -122,6 +126,8 @@ class Evaluator:
         dtype, device: of the values (and of the points passed to ``fn``).
         max_batch: most points per call of ``fn``.
         max_evaluations: budget of real evaluations, or ``None``.
+        embed: optional positions ``(k,)`` of the requested axes in ``grid``; the other axes
+            have a single node, so requests ``(N, k)`` are completed with index 0 there.
     """
 
     def __init__(
@@ -134,6 +140,7 @@ class Evaluator:
         device: torch.device,
         max_batch: int,
         max_evaluations: int | None,
+        embed: tuple[int, ...] | None = None,
     ) -> None:
         self.fn = fn
         self.grid = grid
@@ -150,17 +157,22 @@ class Evaluator:
             table[k, : ax.n] = ax.node_tensor(device=device, dtype=dtype)
         self._table = table
         self._axes = torch.arange(grid.d, device=device)
+        self._embed = None if embed is None else torch.tensor(embed, device=device)
         self.evaluations = 0
         self.calls = 0
         self.requests = 0
         self.seconds = 0.0  # wall time spent inside fn
 
     def __call__(self, idx: torch.Tensor) -> torch.Tensor:
-        """Values at ``idx`` ``(N, d)`` long -> ``(N,)`` (dtype/device of the evaluator)."""
+        """Values at ``idx`` ``(N, d)`` long (``(N, k)`` with ``embed``) -> ``(N,)``."""
         n = idx.shape[0]
         self.requests += n
         if n == 0:
             return torch.zeros(0, dtype=self.dtype, device=self.device)
+        if self._embed is not None:
+            full = torch.zeros(n, self.grid.d, dtype=torch.long, device=self.device)
+            full[:, self._embed] = idx
+            idx = full
         keys = self.cache.keys(idx)
         if self.cache.exact:
             ukeys, inv = torch.unique(keys[:, 0], return_inverse=True)

@@ -11,11 +11,14 @@ from ._cross_eval import BudgetExhausted, Evaluator
 from ._cross_tci import TCIState
 from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
 from .evaluate import eval_indices
+from .grid import Grid
 from .round import round as tt_round
 from .tensor import TT
 
 __all__ = ["Run"]
 
+# A sweep that cut the validation error by less than this factor counts as weak: the next one
+# starts with global pivots (error that the local searches do not see, e.g. sparse kinks).
 _WEAK = 0.5
 
 
@@ -49,11 +52,18 @@ class _Validation:
 class Run:
     """One cross run: evaluation, validation, sweeps and stopping."""
 
-    def __init__(self, fn, grid, cfg: CrossConfig, device, start, callback) -> None:
-        self.grid, self.cfg, self.start, self.callback = grid, cfg, start, callback
+    def __init__(self, fn, grid: Grid, cfg: CrossConfig, device, start, callback) -> None:
+        self.full_grid, self.cfg, self.callback = grid, cfg, callback
         self.device, self.dtype = device, cfg.dtype
         self.t0 = time.perf_counter()
         self.gen = torch.Generator(device=device).manual_seed(cfg.seed)
+        # Axes with a single node would lock the ranks of both neighbouring bonds (each bound by
+        # the other): the interpolation runs on the other axes, and identity cores come back.
+        keep = tuple(k for k, n in enumerate(grid.shape) if n > 1) or (0,)
+        self.keep = keep
+        self.grid = grid if len(keep) == grid.d else Grid(tuple(grid.axes[k] for k in keep))
+        self.full_start = None if start is None else start.to(device, cfg.dtype).with_grid(grid)
+        self.start = None if start is None else _squeeze(self.full_start, keep, self.grid)
         self.ev = Evaluator(
             fn,
             grid,
@@ -62,9 +72,10 @@ class Run:
             device=device,
             max_batch=cfg.max_batch,
             max_evaluations=cfg.max_evaluations,
+            embed=None if len(keep) == grid.d else keep,
         )
         rtol = 1e2 * torch.finfo(cfg.dtype).eps
-        self.state = TCIState(grid.shape, self.ev, self.gen, rtol)
+        self.state = TCIState(self.grid.shape, self.ev, self.gen, rtol)
         self.val: _Validation | None = None
         self.history: list[tuple[int, int, float, int]] = []
         self.sweeps = 0
@@ -100,21 +111,20 @@ class Run:
     def _finish(self, stop: StopReason) -> CrossResult:
         if self.cores is None:  # nothing built: budget ran out during set-up
             if self.start is not None:
-                tt = self.start.to(self.device, self.dtype).with_grid(self.grid)
                 if self.val is not None:
-                    self.error = self.val.error(self.val.predict(tt.cores))
-            else:
-                tt = TT(
-                    [
-                        torch.zeros(1, n, 1, dtype=self.dtype, device=self.device)
-                        for n in self.grid.shape
-                    ],
-                    self.grid,
-                )
-            return CrossResult(tt, self._info(stop, tt.ranks))
+                    self.error = self.val.error(self.val.predict(self.start.cores))
+                return self._result(self.full_start, stop)
+            zeros = [
+                torch.zeros(1, n, 1, dtype=self.dtype, device=self.device)
+                for n in self.full_grid.shape
+            ]
+            return self._result(TT(zeros, self.full_grid), stop)
         tt = TT(self.cores, self.grid)
         if self.cfg.round and tt.d > 1:
             tt = self._round(tt)
+        return self._result(_unsqueeze(tt, self.keep, self.full_grid), stop)
+
+    def _result(self, tt: TT, stop: StopReason) -> CrossResult:
         return CrossResult(tt, self._info(stop, tt.ranks))
 
     def _round(self, tt: TT) -> TT:
@@ -143,9 +153,10 @@ class Run:
         idx = grid.random_indices(cfg.n_validation, self.gen)
         self.val = _Validation(idx, self.ev(idx), cfg.max_batch)
         y = self.val.y
+        if self.start is not None and any(not bool(c.any()) for c in self.start.cores):
+            self.start = None  # a zero start (e.g. a solver's V = 0) holds no pivot information
         if self.start is not None:
-            start = self.start.to(self.device, self.dtype).with_grid(self.grid)
-            self.start = start
+            start = self.start
             ps = eval_indices(start, idx, max_batch=cfg.max_batch)
             den = float(torch.linalg.vector_norm(y))
             change = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
@@ -182,7 +193,7 @@ class Run:
         scale = self._setup()
         d = self.grid.d
         if self.warm == "unchanged":
-            return CrossResult(self.start, self._info(StopReason.CONVERGED, self.start.ranks))
+            return self._result(self.full_start, StopReason.CONVERGED)
         if scale is None:  # zero on every sample, twice: the zero tensor
             self.state.T = [
                 torch.zeros(1, n, 1, dtype=self.dtype, device=self.device) for n in self.grid.shape
@@ -256,7 +267,7 @@ class Run:
         idx = self.grid.random_indices(n, self.gen)
         y = self.ev(idx)
         err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
-        order = err.argsort(descending=True)[: 2 * cfg.kick_rank]
+        order = err.argsort(descending=True)[: cfg.kick_rank]
         order = order[err[order] > tol]
         if order.numel() == 0:
             return 0
@@ -267,3 +278,40 @@ def _saturated(state: TCIState, b: int, max_rank: int) -> bool:
     rl, rb, rr = state.rank(b - 1), state.rank(b), state.rank(b + 1)
     n_l, n_r = state.shape[b - 1], state.shape[b]
     return rb >= min(max_rank, rl * n_l, n_r * rr)
+
+
+def _squeeze(tt: TT, keep: tuple[int, ...], grid: Grid) -> TT:
+    """The TT on the axes ``keep`` only: single-node cores are multiplied into a neighbour."""
+    if len(keep) == tt.d:
+        return tt
+    cores: list[torch.Tensor] = []
+    carry: torch.Tensor | None = None  # (r, r') matrix of dropped cores not yet absorbed
+    for k, c in enumerate(tt.cores):
+        if k in keep:
+            if carry is not None:
+                c = torch.einsum("ab,bnc->anc", carry, c)
+                carry = None
+            cores.append(c)
+        else:
+            m = c[:, 0, :]
+            if cores and k > keep[-1]:  # trailing singletons: absorb into the last kept core
+                cores[-1] = torch.einsum("anb,bc->anc", cores[-1], m)
+            else:
+                carry = m if carry is None else carry @ m
+    return TT(cores, grid)
+
+
+def _unsqueeze(tt: TT, keep: tuple[int, ...], grid: Grid) -> TT:
+    """Back to all axes of ``grid``: identity cores ``(r, 1, r)`` on the single-node axes."""
+    if len(keep) == grid.d:
+        return tt.with_grid(grid)
+    cores, j, r = [], 0, 1
+    for k in range(grid.d):
+        if k in keep:
+            cores.append(tt.cores[j])
+            r = tt.cores[j].shape[2]
+            j += 1
+        else:
+            eye = torch.eye(r, dtype=tt.dtype, device=tt.device)
+            cores.append(eye[:, None, :])
+    return TT(cores, grid)
