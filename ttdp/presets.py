@@ -76,10 +76,10 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         gamma=DISCOUNT,
         solver=SolverConfig(
             eps_v=1e-3, eps_a=1e-3, max_rank_v=40, max_rank_a=60, max_sweeps_v=4,
-            max_sweeps_a=4, n_v=1, delta_max=1e-4, max_iterations=40, ttgo=_TTGO,
+            max_sweeps_a=4, n_v=2, delta_max=1e-4, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=2**16,
         ),
-        eval_every=5,
+        eval_every=10,
         eval_episodes=100,
         description="coarse grid that trains on a 2-core CPU in minutes",
     ),

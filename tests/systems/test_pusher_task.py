@@ -1,0 +1,77 @@
+"""The pushing task as a DP problem, its training presets, and the optional boundary penalty."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from ttdp.dp import Problem
+from ttdp.presets import TRAIN_PRESETS, get_train_preset
+from ttdp.systems import pusher_slider as ps
+from ttdp.systems.pusher_slider.reward import boundary_penalty
+from ttdp.systems.pusher_slider.task import make_problem
+
+
+def _batch(n: int = 64, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    s = torch.rand(n, 6, generator=g, dtype=torch.float64)
+    s[:, :2] = s[:, :2] - 0.5
+    s[:, 2] = (s[:, 2] - 0.5) * 6.0
+    s[:, 3] = -0.1 + 0.035 * s[:, 3]
+    s[:, 4] = (s[:, 4] - 0.5) * 0.12
+    s[:, 5] = torch.randint(0, 4, (n,), generator=g).double()
+    a = torch.rand(n, 3, generator=g, dtype=torch.float64)
+    a[:, 0] *= 0.1
+    a[:, 1] = (a[:, 1] - 0.5) * 0.2
+    a[:, 2] = torch.randint(0, 4, (n,), generator=g).double()
+    return s, a
+
+
+def test_problem_wraps_the_pure_functions() -> None:
+    prob = make_problem(ps.TINY_GRID, ps.PAPER)
+    assert isinstance(prob, Problem) and prob.gamma == 0.99 and prob.dt == ps.PAPER.dt
+    s, a = _batch()
+    torch.testing.assert_close(prob.step(s, a), ps.step(s, a, ps.PAPER), rtol=0, atol=0)
+    torch.testing.assert_close(prob.reward(s, a), ps.reward(s, a, ps.PAPER), rtol=0, atol=0)
+    far = s.clone()
+    far[:, 0] = 0.9
+    assert float(prob.project(far)[:, 0].max()) == 0.5
+
+
+def test_problem_rejects_wrong_types() -> None:
+    with pytest.raises(TypeError, match="grids"):
+        make_problem(ps.TINY_GRID.state, ps.PAPER)
+    with pytest.raises(TypeError, match="params"):
+        make_problem(ps.TINY_GRID, "paper")
+
+
+def test_presets_are_named_and_consistent() -> None:
+    assert set(TRAIN_PRESETS) == {"tiny", "quick", "paper"}
+    paper = get_train_preset("paper")
+    assert paper.grids.state.shape == (200, 200, 200, 200, 200, 4)
+    assert paper.grids.action.shape == (50, 50, 4)
+    assert paper.solver.eps_v == paper.solver.eps_a == 1e-3 and paper.gamma == 0.99
+    with pytest.raises(ValueError, match="preset"):
+        get_train_preset("huge")
+
+
+def test_boundary_penalty_closed_form() -> None:
+    s = torch.zeros(4, 6, dtype=torch.float64)
+    s[:, 0] = torch.tensor([0.0, 0.45, -0.5, 0.3])
+    s[:, 1] = torch.tensor([0.0, 0.0, 0.45, -0.41])
+    # Band of width 0.1 inside [-0.5, 0.5]: depth relu(|x| - 0.4) / 0.1, squared, summed.
+    want = torch.tensor([0.0, 0.25, 1.0 + 0.25, 0.01], dtype=torch.float64)
+    torch.testing.assert_close(boundary_penalty(s, ps.PAPER, 0.1), want)
+
+
+def test_boundary_weight_only_changes_reward_near_edges() -> None:
+    s, a = _batch(256)
+    cfg = ps.RewardConfig(boundary_weight=2.0, boundary_margin=0.1)
+    r0 = ps.reward(s, a, ps.PAPER)
+    r1 = ps.reward(s, a, ps.PAPER, cfg)
+    inner = (s[:, :2].abs() <= 0.4).all(dim=1)
+    torch.testing.assert_close(r1[inner], r0[inner])
+    assert bool((r1[~inner] < r0[~inner]).all())
+    torch.testing.assert_close(r0 - r1, 2.0 * boundary_penalty(s, ps.PAPER, 0.1))
+    with pytest.raises(ValueError, match="boundary_margin"):
+        ps.RewardConfig(boundary_margin=0.0)
