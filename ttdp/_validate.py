@@ -1,4 +1,4 @@
-"""Shared argument checks for public functions; every error names the argument and the expected form."""
+"""Shared argument checks for public functions; errors name the argument and the expected form."""
 
 from __future__ import annotations
 
@@ -42,7 +42,9 @@ def check_tensor(
     if not isinstance(x, torch.Tensor):
         raise TypeError(f"argument '{name}': expected a torch.Tensor, got {type(x).__name__}")
     if shape is not None:
-        ok = x.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, x.shape))
+        ok = x.ndim == len(shape) and all(
+            s is None or s == n for s, n in zip(shape, x.shape, strict=False)
+        )
         if not ok:
             raise ValueError(
                 f"argument '{name}': expected shape {_shape_str(shape)}, got {tuple(x.shape)}"
