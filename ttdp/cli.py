@@ -47,6 +47,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Tensor-train dynamic programming for hybrid robot control (planar pushing).",
     )
     ap.add_argument("--version", action="store_true", help="print the version and exit")
+    ap.add_argument("--threads", type=_positive_int, default=1,
+                    help="torch CPU threads (default 1: the work is many small kernels, and "
+                         "extra threads mostly add contention)")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
     t = sub.add_parser("train", help="train a policy by TT value iteration")
@@ -272,8 +275,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.command is None:
         ap.print_help()
         return 2
+    import torch
+
     from .runs import RunError
 
+    torch.set_num_threads(a.threads)
     try:
         return _COMMANDS[a.command](a)
     except RunError as exc:
