@@ -264,7 +264,14 @@ def train(
         if not ckpt.is_file():
             raise RunError(f"run '{p}' has no {CHECKPOINT_FILE} to resume from")
         h = read_history(old)
-        history.iterations, history.evaluations = h["iterations"], h["evaluations"]
+        # The checkpoint's own history is authoritative: history.json may lag it by one
+        # iteration if the run was killed between the two writes.
+        try:
+            done = Solution.load(ckpt).history
+        except (CheckpointError, ValueError) as e:
+            raise RunError(f"corrupt checkpoint '{ckpt}': {e}") from None
+        history.iterations = [r.to_dict() for r in done]
+        history.evaluations = [e for e in h["evaluations"] if e["iteration"] <= len(done)]
     else:
         if not force and ((p / RUN_FILE).exists() or ckpt.exists()):
             raise RunError(f"'{p}' already holds a run; use --resume, --force or another --out")

@@ -123,3 +123,23 @@ def test_alpha_blending_converges_to_same_value():
     b = solve(prob, cfg.replace(alpha=0.7))
     va, vb = a.values_on_grid(), b.values_on_grid()
     assert float((va - vb).norm() / va.norm()) < 1e-2
+
+
+def test_float32_run_matches_float64():
+    prob = small_pendulum()
+    a = solve(prob, SMALL)
+    b = solve(prob, SMALL.replace(dtype=torch.float32))
+    assert b.V.dtype == torch.float32 and b.A.dtype == torch.float32
+    va, vb = a.values_on_grid(), b.values_on_grid().double()
+    assert float((va - vb).norm() / va.norm()) < 1e-3
+
+
+def test_initial_tts_restart_near_the_fixed_point():
+    """Started from a converged (V, A), one iteration barely changes V."""
+    prob = small_pendulum()
+    cfg = SMALL.replace(max_iterations=40, delta_max=1e-5)
+    done = solve(prob, cfg)
+    again = solve(prob, cfg.replace(max_iterations=1), initial_v=done.V, initial_a=done.A)
+    assert again.history[0].delta < 1e-3
+    with pytest.raises(ValueError, match="initial_a"):
+        solve(prob, cfg, initial_a=done.V)

@@ -1,0 +1,281 @@
+"""Solver benchmark: TT value iteration (``ttdp.dp.solve``) vs dense value iteration.
+
+For each reference problem (pendulum, point mass with obstacle, hybrid toy, cart-pole) and
+growing grids, both methods run in the same invocation, each in a fresh subprocess so that its
+peak memory can be read (``VmHWM`` minus the resident size just before the solve). Reported:
+wall time, extra peak memory, iterations, TT ranks and stored bytes, and the relative L2 error
+of the TT value function against the dense one on the grid. The dense method stops at a memory
+limit (its transition table is ``states x actions x corners``); beyond it only the TT runs.
+
+Dense: ``DenseConfig(n_eval=10, tol=1e-8, memory_limit=--dense-gib)``. TT: each system's
+``tiny`` solver preset with the rank caps given below (``BENCH``).
+
+Usage: ``python benchmarks/bench_solve.py [--threads 1] [--quick] [--no-write]
+[--timeout 600] [--dense-gib 4]``. Writes the ``## Solver`` section of benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).with_name("RESULTS.md")
+SECTION = "## Solver"
+
+# (system, preset overrides per size, solver overrides). Sizes grow ~2x per state axis.
+BENCH: dict[str, dict] = {
+    "pendulum": {
+        "sizes": [
+            dict(n_theta=31, n_omega=31, n_torque=11),
+            dict(n_theta=61, n_omega=61, n_torque=21),
+            dict(n_theta=121, n_omega=121, n_torque=41),
+            dict(n_theta=241, n_omega=241, n_torque=81),
+        ],
+        "solver": dict(max_rank_v=64, max_rank_a=64),
+    },
+    "point_mass": {
+        "sizes": [
+            dict(n_pos=31, n_vel=9),
+            dict(n_pos=61, n_vel=17),
+            dict(n_pos=121, n_vel=33),
+            dict(n_pos=241, n_vel=65),
+        ],
+        "solver": dict(max_rank_v=64, max_rank_a=64),
+    },
+    "hybrid_toy": {
+        "sizes": [
+            dict(n_pos=31, n_speed=6),
+            dict(n_pos=61, n_speed=11),
+            dict(n_pos=121, n_speed=21),
+            dict(n_pos=241, n_speed=41),
+        ],
+        "solver": dict(max_rank_v=64, max_rank_a=64),
+    },
+    "cartpole": {
+        "sizes": [
+            dict(n_x=7, n_v=7, n_theta=21, n_omega=15, n_force=5),
+            dict(n_x=9, n_v=9, n_theta=31, n_omega=21, n_force=7),
+            dict(n_x=13, n_v=13, n_theta=41, n_omega=31, n_force=9),
+            dict(n_x=17, n_v=17, n_theta=61, n_omega=41, n_force=11),
+            dict(n_x=21, n_v=21, n_theta=81, n_omega=61, n_force=13),
+        ],
+        "solver": dict(max_rank_v=48, max_rank_a=96),
+    },
+}
+QUICK_SIZES = 2
+
+
+def _rss_kib(field: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    return 0
+
+
+def worker(system: str, size: int, method: str, out: str, threads: int, dense_gib: float) -> None:
+    """Run one solve and write its metrics (JSON) and value grid (torch file)."""
+    import torch
+
+    import ttdp.systems as systems
+    from ttdp.dp import DenseConfig, DenseTooLarge, dense_value_iteration, solve, table_bytes
+
+    torch.set_num_threads(threads)
+    mod = getattr(systems, system)
+    spec = BENCH[system]
+    prob = mod.make_problem("tiny", **spec["sizes"][size])
+    cfg = mod.PRESETS["tiny"].solver.replace(**spec["solver"])
+    states = 1
+    for n in prob.state_grid.shape:
+        states *= n
+    actions = 1
+    for n in prob.action_grid.shape:
+        actions *= n
+    rec = {"system": system, "size": size, "method": method, "states": states,
+           "actions": actions, "state_shape": list(prob.state_grid.shape),
+           "action_shape": list(prob.action_grid.shape)}
+    base = _rss_kib("VmRSS")
+    t0 = time.perf_counter()
+    if method == "dense":
+        dcfg = DenseConfig(n_eval=10, tol=1e-8, memory_limit=int(dense_gib * 2**30),
+                           reward_scaling=cfg.reward_scaling)
+        rec["table_bytes"] = table_bytes(prob)
+        try:
+            sol = dense_value_iteration(prob, dcfg)
+        except DenseTooLarge:
+            rec["status"] = "too_large"
+            Path(out + ".json").write_text(json.dumps(rec))
+            return
+        values = sol.values
+        rec.update(iterations=sol.iterations, stop=sol.stop_reason.value)
+    else:
+        sol = solve(prob, cfg)
+        values = sol.values_on_grid()
+        h = sol.history
+        rec.update(
+            iterations=sol.iterations, stop=sol.stop_reason.value,
+            rank_v=max(sol.V.ranks), rank_a=max(sol.A.ranks),
+            tt_bytes=8 * (sol.V.numel_cores + sol.A.numel_cores),
+            evaluations=sum(sum(r.evaluations.values()) for r in h),
+            phase_seconds={p: sum(r.seconds.get(p, 0.0) for r in h)
+                           for p in ("policy", "value", "advantage")},
+        )
+    rec["seconds"] = time.perf_counter() - t0
+    rec["peak_mib"] = max(0, _rss_kib("VmHWM") - base) / 1024
+    rec["status"] = "ok"
+    torch.save(values.to(torch.float64), out + ".pt")
+    Path(out + ".json").write_text(json.dumps(rec))
+
+
+def run_one(system, size, method, tmp, threads, timeout, dense_gib) -> dict:
+    out = os.path.join(tmp, f"{system}_{size}_{method}")
+    cmd = [sys.executable, __file__, "--worker", system, str(size), method, out,
+           "--threads", str(threads), "--dense-gib", str(dense_gib)]
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"status": "timeout", "seconds": time.perf_counter() - t0}
+    if proc.returncode != 0 or not os.path.exists(out + ".json"):
+        # -9: killed (the kernel's OOM killer, typically)
+        tail = (proc.stderr or "").strip().splitlines()[-1:] or [""]
+        return {"status": f"failed (rc {proc.returncode}: {tail[0][:80]})"}
+    rec = json.loads(Path(out + ".json").read_text())
+    rec["values"] = out + ".pt"
+    return rec
+
+
+def _fmt_mem(mib: float) -> str:
+    return f"{mib:,.0f}" if mib >= 10 else f"{mib:.1f}"
+
+
+def run(threads: int, quick: bool, timeout: float, dense_gib: float) -> str:
+    import torch
+
+    t_all = time.perf_counter()
+    load0 = os.getloadavg()[0]
+    rows = []
+    notes = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for system, spec in BENCH.items():
+            sizes = range(QUICK_SIZES if quick else len(spec["sizes"]))
+            dense_dead = False
+            for k in sizes:
+                tt = run_one(system, k, "tt", tmp, threads, timeout, dense_gib)
+                if dense_dead:
+                    dn = {"status": "skipped"}
+                else:
+                    dn = run_one(system, k, "dense", tmp, threads, timeout, dense_gib)
+                    dense_dead = dn["status"] != "ok"
+                err = None
+                if tt.get("status") == "ok" and dn.get("status") == "ok":
+                    vt = torch.load(tt["values"])
+                    vd = torch.load(dn["values"])
+                    err = float((vt - vd).norm() / vd.norm())
+                rows.append((system, spec["sizes"][k], tt, dn, err))
+                print(system, k, tt.get("status"), f"{tt.get('seconds', 0):.1f}s",
+                      dn.get("status"), f"{dn.get('seconds', 0):.1f}s", err, flush=True)
+                if dn.get("status") == "too_large":
+                    notes.append(
+                        f"{system} size {k}: dense table would need "
+                        f"{dn['table_bytes'] / 2**30:.1f} GiB > limit {dense_gib} GiB"
+                    )
+    load1 = os.getloadavg()[0]
+    lines = [
+        SECTION,
+        "",
+        f"`python benchmarks/bench_solve.py --threads {threads}{' --quick' if quick else ''}`: "
+        f"torch {torch.__version__}, float64, CPU ({platform.machine()}, {os.cpu_count()} "
+        f"cores), {threads} thread(s), load average {load0:.1f} before / {load1:.1f} after "
+        f"(shared machine), {time.perf_counter() - t_all:.0f} s in all. Each solve runs alone "
+        "in a fresh subprocess; memory = peak resident size minus the size before the solve.",
+        "",
+        "TT = `ttdp.dp.solve` with the system's `tiny` solver preset "
+        "(eps, n_v, delta_max as in `ttdp/systems/*.py`) and rank caps "
+        + ", ".join(f"{s} V/A {BENCH[s]['solver']['max_rank_v']}/"
+                    f"{BENCH[s]['solver']['max_rank_a']}" for s in BENCH)
+        + ". Dense = `dense_value_iteration` with `n_eval=10, tol=1e-8` (converged to "
+        "near machine precision) on the same grid, interpolation and projection. Error = "
+        "relative L2 distance of the TT value function to the dense one over all grid "
+        "states. `ratio` = dense time / TT time (> 1: TT faster).",
+        "",
+        "| system | state grid | actions | states x actions | TT s | TT MiB | TT it | rank V/A "
+        "| TT stored KiB | evals | dense s | dense MiB | dense it | table MiB | ratio | error |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for system, _, tt, dn, err in rows:
+        ref = tt if "states" in tt else dn
+        shape = "x".join(map(str, ref.get("state_shape", []))) or "?"
+        acts = "x".join(map(str, ref.get("action_shape", []))) or "?"
+        pairs = ref.get("states", 0) * ref.get("actions", 0)
+        if tt.get("status") == "ok":
+            tt_cols = (f"{tt['seconds']:.1f} | {_fmt_mem(tt['peak_mib'])} | {tt['iterations']} | "
+                       f"{tt['rank_v']}/{tt['rank_a']} | {tt['tt_bytes'] / 1024:,.0f} | "
+                       f"{tt['evaluations']:,}")
+        else:
+            tt_cols = f"{tt.get('status')} | | | | |"
+        if dn.get("status") == "ok":
+            dn_cols = (f"{dn['seconds']:.1f} | {_fmt_mem(dn['peak_mib'])} | {dn['iterations']} | "
+                       f"{dn['table_bytes'] / 2**20:,.0f}")
+        elif dn.get("status") == "too_large":
+            dn_cols = f"too large | | | {dn['table_bytes'] / 2**20:,.0f}"
+        else:
+            dn_cols = f"{dn.get('status')} | | |"
+        ratio = (f"{dn['seconds'] / tt['seconds']:.2f}"
+                 if tt.get("status") == "ok" and dn.get("status") == "ok" else "")
+        e = f"{err:.2e}" if err is not None else ""
+        lines.append(f"| {system} | {shape} | {acts} | {pairs:,} | {tt_cols} | {dn_cols} | "
+                     f"{ratio} | {e} |")
+    lines.append("")
+    for n in notes:
+        lines.append(f"- {n}.")
+    if notes:
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_section(text: str) -> None:
+    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
+    start = old.find(SECTION + "\n")
+    if start < 0:
+        new = old.rstrip("\n") + "\n\n" + text
+    else:
+        nxt = old.find("\n## ", start + len(SECTION))
+        new = old[:start] + text + ("" if nxt < 0 else old[nxt:])
+    fd, tmp = tempfile.mkstemp(dir=RESULTS.parent, prefix=".RESULTS.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(new.rstrip("\n") + "\n")
+    os.replace(tmp, RESULTS)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads per solve (default 1: the shared machine has 2 cores)")
+    p.add_argument("--quick", action="store_true", help=f"only the first {QUICK_SIZES} sizes")
+    p.add_argument("--no-write", action="store_true", help="print only")
+    p.add_argument("--timeout", type=float, default=600.0, help="seconds per solve")
+    p.add_argument("--dense-gib", type=float, default=4.0,
+                   help="memory limit of the dense transition table [GiB]")
+    p.add_argument("--worker", nargs=4, metavar=("SYSTEM", "SIZE", "METHOD", "OUT"),
+                   help=argparse.SUPPRESS)
+    a = p.parse_args()
+    if a.worker:
+        system, size, method, out = a.worker
+        worker(system, int(size), method, out, a.threads, a.dense_gib)
+        return
+    text = run(a.threads, a.quick, a.timeout, a.dense_gib)
+    print(text)
+    if not a.no_write:
+        write_section(text)
+
+
+if __name__ == "__main__":
+    main()
