@@ -132,3 +132,22 @@ def test_help_does_not_import_torch() -> None:
            "print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_bench_json(run_dir: Path, capsys) -> None:
+    assert main(["bench", str(run_dir), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["preset"] == "tiny" and d["policy_latency_1_state_ms"] > 0
+    assert d["rank_A_max"] >= 1 and d["iterations"] >= 2
+
+
+def test_experiments_report(run_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "exp"
+    assert main(["experiments", str(run_dir), "--out", str(out), "--episodes", "2"]) == 0
+    report = (out / "report.md").read_text()
+    assert "Table I" in report and "with disturbance" in report and "changed face" in report
+    res = json.loads((out / "results.json").read_text())
+    assert res["success"]["full"]["n"] == 2 and len(res["fig2"]) == 4
+    for name in ("fig2_trajectories.png", "table1_reaching.png", "table1_with_weight.png",
+                 "table1_with_disturbance.png"):
+        assert (out / name).stat().st_size > 1000
