@@ -38,7 +38,7 @@ BENCH: dict[str, dict] = {
             dict(n_theta=121, n_omega=121, n_torque=41),
             dict(n_theta=241, n_omega=241, n_torque=81),
         ],
-        "solver": dict(max_rank_v=64, max_rank_a=64),
+        "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "point_mass": {
         "sizes": [
@@ -47,7 +47,7 @@ BENCH: dict[str, dict] = {
             dict(n_pos=121, n_vel=33),
             dict(n_pos=241, n_vel=65),
         ],
-        "solver": dict(max_rank_v=64, max_rank_a=64),
+        "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "hybrid_toy": {
         "sizes": [
@@ -56,7 +56,7 @@ BENCH: dict[str, dict] = {
             dict(n_pos=121, n_speed=21),
             dict(n_pos=241, n_speed=41),
         ],
-        "solver": dict(max_rank_v=64, max_rank_a=64),
+        "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "cartpole": {
         "sizes": [

@@ -105,3 +105,15 @@ def test_solution_save_load_round_trip(tmp_path):
     assert (tmp_path / "h.json").exists()
     f32 = Solution.load(tmp_path / "s.ttdp", dtype=torch.float32)
     assert f32.V.dtype == torch.float32
+
+
+def test_config_fields_added_later_take_their_defaults(tmp_path):
+    """A checkpoint written before a config field existed resumes if the field is default."""
+    path = tmp_path / "c.ckpt"
+    solve(problem(), CFG.replace(max_iterations=1), checkpoint=path)
+    state = torch.load(path, weights_only=True)
+    del state["config"]["retry_factor"]
+    torch.save(state, path)
+    assert solve(problem(), CFG.replace(max_iterations=2), resume=path).iterations == 2
+    with pytest.raises(ConfigMismatch, match="retry_factor"):
+        solve(problem(), CFG.replace(retry_factor=3.0), resume=path)

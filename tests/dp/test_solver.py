@@ -13,6 +13,7 @@ from dp_helpers import success_rates, tiny_solutions
 
 from ttdp.dp import (
     NonFiniteError,
+    Policy,
     Problem,
     SolverConfig,
     StopReason,
@@ -79,6 +80,14 @@ def test_variable_order_changes_ranks_not_values():
     va, vb = a.values_on_grid(), b.values_on_grid()
     assert b.V.grid.names == ("omega", "theta")
     assert float((va - vb).norm() / va.norm()) < 1e-3
+    # The policy takes and returns natural-order states and actions either way.
+    g = torch.Generator().manual_seed(1)
+    s = torch.stack([torch.rand(50, generator=g) * 6 - 3, torch.rand(50, generator=g) * 8 - 4], 1)
+    s = s.double()
+    u = (torch.rand(50, 1, generator=g, dtype=torch.float64) * 2 - 1) * 5
+    qa, qb = Policy(a).advantage(s, u), Policy(b).advantage(s, u)
+    assert float((qa - qb).norm() / qa.norm()) < 1e-2
+    assert torch.allclose(a.value(s), b.value(s), rtol=1e-2, atol=1e-2)
 
 
 def test_reward_scaling_dt_scales_value():

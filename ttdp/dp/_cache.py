@@ -33,8 +33,8 @@ class RowCache:
     def __init__(self, width: int, *, dtype: torch.dtype, device: torch.device) -> None:
         self.keys = torch.empty(0, dtype=torch.long, device=device)
         self.rows = torch.empty(0, width, dtype=dtype, device=device)
-        self.hits = 0
-        self.misses = 0
+        self.hits = 0  # requested rows served without computing
+        self.misses = 0  # rows computed (distinct keys)
 
     def __len__(self) -> int:
         return int(self.keys.shape[0])
@@ -54,9 +54,9 @@ class RowCache:
             hit = torch.zeros(n, dtype=torch.bool, device=keys.device)
         miss = ~hit
         n_miss = int(miss.sum())
-        self.hits += n - n_miss
-        self.misses += n_miss
-        if n_miss:
+        if n_miss == 0:
+            self.hits += n
+        else:
             # Duplicates within one batch are computed once.
             uk, inv = torch.unique(keys[miss], return_inverse=True)
             first = torch.full((uk.shape[0],), n, dtype=torch.long, device=keys.device)
@@ -64,6 +64,8 @@ class RowCache:
             first.scatter_reduce_(0, inv, idx_miss, reduce="amin")
             mask = torch.zeros(n, dtype=torch.bool, device=keys.device)
             mask[first] = True
+            self.misses += uk.shape[0]
+            self.hits += n - uk.shape[0]
             rows_u = compute(mask)  # rows in the order of keys[mask] = order of `first` sorted
             order = torch.argsort(first)
             rows_by_uk = torch.empty_like(rows_u)

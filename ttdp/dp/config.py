@@ -150,7 +150,7 @@ class SolverConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SolverConfig:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict` (missing fields take their defaults)."""
         d = dict(d)
         tt = d.pop("ttgo", None)
         ttgo = None
@@ -163,6 +163,8 @@ class SolverConfig:
         """Raise :class:`ConfigMismatch` if ``other`` (a :meth:`to_dict`) differs in a field
         that changes the iterates (anything but ``RESUME_FREE_FIELDS``)."""
         mine = self.to_dict()
+        # A field the stored config lacks (written before the field existed) had its default.
+        other = {**SolverConfig().to_dict(), **other}
         diff = sorted(
             k for k in set(mine) | set(other)
             if k not in RESUME_FREE_FIELDS and mine.get(k) != other.get(k)

@@ -139,9 +139,7 @@ def _reward_fn(ctx: _Context):
 
 def _policy_fn(ctx: _Context, a_prev: TT, seed: int, clock: _Clock):
     """``states (N, n) TT order -> (N, m + 1 + n)``: action, scaled reward, next state."""
-    ttgo = ctx.cfg.ttgo
-    if dataclasses.is_dataclass(ttgo) and any(f.name == "seed" for f in dataclasses.fields(ttgo)):
-        ttgo = dataclasses.replace(ttgo, seed=seed)
+    ttgo = dataclasses.replace(ctx.cfg.ttgo, seed=seed)
     width = ctx.m + 1 + ctx.n
     cache = RowCache(width, dtype=ctx.dtype, device=ctx.device) if ctx.cacheable else None
     prepared = []  # TTGO tables of A^{k-1}, built on first use and shared by all value crosses
