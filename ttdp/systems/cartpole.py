@@ -22,13 +22,14 @@ w_force (f / max_force)^2)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
+from ._common import resolve_preset, wrap_angle
 
 __all__ = [
     "CartPoleParams",
@@ -41,11 +42,6 @@ __all__ = [
     "make_problem",
     "wrap_angle",
 ]
-
-
-def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
-    """Angles (any shape) wrapped to ``[-pi, pi)``."""
-    return torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -198,15 +194,7 @@ def make_problem(preset: str | CartPolePreset = "default", **overrides: object) 
         Problem with states ``(x, x_dot, theta, theta_dot)`` (``theta`` periodic) and action
         ``force``; TT variable order from the preset's ``state_order``.
     """
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise ValueError(
-                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
-            )
-        preset = PRESETS[preset]
-    elif not isinstance(preset, CartPolePreset):
-        raise TypeError(f"argument 'preset': expected a name or CartPolePreset, got {preset!r}")
-    pr = replace(preset, **overrides) if overrides else preset
+    pr = resolve_preset(preset, PRESETS, CartPolePreset, overrides)
     p = pr.params
     sg = Grid.of(
         Axis.uniform(-p.max_x, p.max_x, pr.n_x, name="x"),

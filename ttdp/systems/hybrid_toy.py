@@ -15,13 +15,14 @@ discrete choice matters beyond geometry. Success: the final position lies in the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
+from ._common import resolve_preset
 
 __all__ = [
     "HybridToyParams",
@@ -126,15 +127,7 @@ def make_problem(preset: str | HybridToyPreset = "default", **overrides: object)
         Problem with states ``(x, y)`` and actions ``(direction, speed)``; ``direction`` is a
         discrete axis with values ``0, 1, 2, 3``.
     """
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise ValueError(
-                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
-            )
-        preset = PRESETS[preset]
-    elif not isinstance(preset, HybridToyPreset):
-        raise TypeError(f"argument 'preset': expected a name or HybridToyPreset, got {preset!r}")
-    pr = replace(preset, **overrides) if overrides else preset
+    pr = resolve_preset(preset, PRESETS, HybridToyPreset, overrides)
     p = pr.params
     sg = Grid.of(
         Axis.uniform(-p.size, p.size, pr.n_pos, name="x"),

@@ -18,13 +18,14 @@ Reward (maximised): ``-(w_angle theta^2 + w_speed omega^2 + w_torque (u / max_to
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
+from ._common import resolve_preset, wrap_angle
 
 __all__ = [
     "PendulumParams",
@@ -37,11 +38,6 @@ __all__ = [
     "make_problem",
     "wrap_angle",
 ]
-
-
-def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
-    """Angles (any shape) wrapped to ``[-pi, pi)``."""
-    return torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -202,7 +198,7 @@ def make_problem(preset: str | PendulumPreset = "default", **overrides: object) 
         Problem with state grid ``theta`` (periodic, ``[-pi, pi)``) x ``omega``
         (``[-max_speed, max_speed]``) and action grid ``torque``.
     """
-    pr = _resolve(preset, overrides)
+    pr = resolve_preset(preset, PRESETS, PendulumPreset, overrides)
     p = pr.params
     sg = Grid.of(
         Axis.uniform(-math.pi, math.pi, pr.n_theta, name="theta", periodic=True),
@@ -220,15 +216,3 @@ def make_problem(preset: str | PendulumPreset = "default", **overrides: object) 
         project=lambda s: project(s, p),
         params=p,
     )
-
-
-def _resolve(preset: str | PendulumPreset, overrides: dict) -> PendulumPreset:
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise ValueError(
-                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
-            )
-        preset = PRESETS[preset]
-    elif not isinstance(preset, PendulumPreset):
-        raise TypeError(f"argument 'preset': expected a name or PendulumPreset, got {preset!r}")
-    return replace(preset, **overrides) if overrides else preset

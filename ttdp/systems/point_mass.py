@@ -16,13 +16,14 @@ horizon and the obstacle is never entered.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
+from ._common import resolve_preset
 
 __all__ = [
     "PointMassParams",
@@ -148,15 +149,7 @@ def make_problem(preset: str | PointMassPreset = "default", **overrides: object)
     Returns:
         Problem with states ``(x, y)`` and actions ``(v_x, v_y)``.
     """
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise ValueError(
-                f"argument 'preset': expected one of {sorted(PRESETS)}, got {preset!r}"
-            )
-        preset = PRESETS[preset]
-    elif not isinstance(preset, PointMassPreset):
-        raise TypeError(f"argument 'preset': expected a name or PointMassPreset, got {preset!r}")
-    pr = replace(preset, **overrides) if overrides else preset
+    pr = resolve_preset(preset, PRESETS, PointMassPreset, overrides)
     p = pr.params
     sg = Grid.of(
         Axis.uniform(-p.size, p.size, pr.n_pos, name="x"),
