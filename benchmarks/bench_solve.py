@@ -55,6 +55,7 @@ BENCH: dict[str, dict] = {
             dict(n_pos=61, n_speed=11),
             dict(n_pos=121, n_speed=21),
             dict(n_pos=241, n_speed=41),
+            dict(n_pos=481, n_speed=81),
         ],
         "solver": dict(max_rank_v=256, max_rank_a=256),
     },
@@ -66,7 +67,7 @@ BENCH: dict[str, dict] = {
             dict(n_x=17, n_v=17, n_theta=61, n_omega=41, n_force=11),
             dict(n_x=21, n_v=21, n_theta=81, n_omega=61, n_force=13),
         ],
-        "solver": dict(max_rank_v=48, max_rank_a=96),
+        "solver": dict(max_rank_v=64, max_rank_a=160),
     },
 }
 QUICK_SIZES = 2
@@ -122,6 +123,7 @@ def worker(system: str, size: int, method: str, out: str, threads: int, dense_gi
         rec.update(
             iterations=sol.iterations, stop=sol.stop_reason.value,
             rank_v=max(sol.V.ranks), rank_a=max(sol.A.ranks),
+            cross_error_a=h[-1].cross_error_a if h else float("nan"),
             tt_bytes=8 * (sol.V.numel_cores + sol.A.numel_cores),
             evaluations=sum(sum(r.evaluations.values()) for r in h),
             phase_seconds={p: sum(r.seconds.get(p, 0.0) for r in h)
@@ -204,11 +206,14 @@ def run(threads: int, quick: bool, timeout: float, dense_gib: float) -> str:
         + ". Dense = `dense_value_iteration` with `n_eval=10, tol=1e-8` (converged to "
         "near machine precision) on the same grid, interpolation and projection. Error = "
         "relative L2 distance of the TT value function to the dense one over all grid "
-        "states. `ratio` = dense time / TT time (> 1: TT faster).",
+        "states. `ratio` = dense time / TT time (> 1: TT faster). `stop`: converged "
+        "(delta <= delta_max) or max_iterations; `errA` = validation error of the last "
+        "advantage cross (far above eps_a means the rank cap binds).",
         "",
-        "| system | state grid | actions | states x actions | TT s | TT MiB | TT it | rank V/A "
-        "| TT stored KiB | evals | dense s | dense MiB | dense it | table MiB | ratio | error |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| system | state grid | actions | states x actions | TT s | TT MiB | TT it | stop "
+        "| rank V/A | errA | TT stored KiB | evals | dense s | dense MiB | dense it "
+        "| table MiB | ratio | error |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for system, _, tt, dn, err in rows:
         ref = tt if "states" in tt else dn
@@ -217,10 +222,11 @@ def run(threads: int, quick: bool, timeout: float, dense_gib: float) -> str:
         pairs = ref.get("states", 0) * ref.get("actions", 0)
         if tt.get("status") == "ok":
             tt_cols = (f"{tt['seconds']:.1f} | {_fmt_mem(tt['peak_mib'])} | {tt['iterations']} | "
-                       f"{tt['rank_v']}/{tt['rank_a']} | {tt['tt_bytes'] / 1024:,.0f} | "
+                       f"{tt['stop']} | {tt['rank_v']}/{tt['rank_a']} | "
+                       f"{tt['cross_error_a']:.1e} | {tt['tt_bytes'] / 1024:,.0f} | "
                        f"{tt['evaluations']:,}")
         else:
-            tt_cols = f"{tt.get('status')} | | | | |"
+            tt_cols = f"{tt.get('status')} | | | | | | |"
         if dn.get("status") == "ok":
             dn_cols = (f"{dn['seconds']:.1f} | {_fmt_mem(dn['peak_mib'])} | {dn['iterations']} | "
                        f"{dn['table_bytes'] / 2**20:,.0f}")
