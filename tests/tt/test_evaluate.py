@@ -115,6 +115,46 @@ def test_max_batch_chunking_same_result(max_batch):
                                rtol=1e-14, atol=1e-14)
 
 
+def _dense_interp(dense: torch.Tensor, grid: Grid, pts: torch.Tensor) -> torch.Tensor:
+    """Independent reference: sum over the 2^d cell corners of the dense tensor."""
+    i0, i1, w = grid.locate(pts)
+    out = torch.zeros(pts.shape[0], dtype=dense.dtype)
+    for corner in range(2 ** grid.d):
+        bits = [(corner >> k) & 1 for k in range(grid.d)]
+        idx = tuple(torch.where(torch.tensor(b, dtype=torch.bool), i1[:, k], i0[:, k])
+                    for k, b in enumerate(bits))
+        weight = torch.ones(pts.shape[0], dtype=dense.dtype)
+        for k, b in enumerate(bits):
+            weight = weight * (w[:, k] if b else 1 - w[:, k])
+        out += weight * dense[idx]
+    return out
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_eval_points_both_contraction_paths_match_dense(dtype):
+    # Axis sizes on both sides of the GEMM / gather switch, a periodic and a discrete axis,
+    # ranks up to 7, and more points than one chunk.
+    grid = Grid.of(
+        Axis.uniform(0.0, 1.0, 70, name="x"),
+        Axis.uniform(-math.pi, math.pi, 9, name="th", periodic=True),
+        Axis.discrete([0.0, 1.0, 2.0], name="f"),
+        Axis.uniform(0.0, 2.0, 120, name="y"),
+        Axis.uniform(0.0, 1.0, 5, name="z"),
+    )
+    g = torch.Generator().manual_seed(11)
+    tt = rand(grid, [5, 7, 6, 4], generator=g, dtype=dtype)
+    n = 3000
+    u = torch.rand(n, 5, generator=g, dtype=torch.float64)
+    pts = torch.stack([u[:, 0], (u[:, 1] - 0.5) * 8, (u[:, 2] * 3).floor().clamp(max=2),
+                       2 * u[:, 3], u[:, 4]], dim=1)
+    expected = _dense_interp(full(tt).double(), grid, pts)
+    for max_batch in (n, 100):
+        torch.testing.assert_close(eval_points(tt, pts.to(dtype), max_batch=max_batch).double(),
+                                   expected, **TOL[dtype])
+    idx = grid.random_indices(n, g)
+    torch.testing.assert_close(eval_indices(tt, idx), full(tt)[tuple(idx.T)], **TOL[dtype])
+
+
 def test_point_slices_interpolate_core():
     core = torch.randn(2, 5, 3, generator=torch.Generator().manual_seed(8), dtype=torch.float64)
     i0, i1 = torch.tensor([0, 3]), torch.tensor([1, 4])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 
 from .._validate import check_int, check_tensor
@@ -11,22 +13,58 @@ from .tensor import TT
 __all__ = ["eval_indices", "eval_points", "point_slices", "DEFAULT_MAX_BATCH"]
 
 DEFAULT_MAX_BATCH = 2**16
-# Upper bound on the elements of one (N, r, r') slice batch; keeps memory near 128 MB in float64.
-_SLICE_BUDGET = 2**24
+# Elements of one (B, r, r') slice batch. Gathered slices are streamed once, so a batch that
+# stays in L2 cache (~2 MiB in float64) runs 3-5x faster than a large one (measured on CPU).
+_CHUNK_BUDGET = 2**18
+_MIN_CHUNK = 256
+# A core with at most this many nodes is contracted by one GEMM, (B, r) @ (r, n r'), followed by
+# a row pick: n times the flops of gathering (B, r, r') slices, but dense GEMM is ~50x faster
+# per element than gather + batched matrix-vector products, so it wins for n below ~50.
+_GEMM_MAX_NODES = 48
 
 
 def _chunk(tt: TT, max_batch: int) -> int:
     widest = max(c.shape[0] * c.shape[2] for c in tt.cores)
-    return max(1, min(max_batch, _SLICE_BUDGET // max(widest, 1)))
+    return max(1, min(max_batch, max(_MIN_CHUNK, _CHUNK_BUDGET // max(widest, 1))))
 
 
-def _contract(slices_fn, tt: TT, n: int, chunk: int) -> torch.Tensor:
+# pick(k, s, e) -> (i0, i1, w) for rows s:e of core k; i1 and w are None for an exact lookup.
+_Pick = Callable[[int, int, int], tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]]
+
+
+def _apply_core(
+    core: torch.Tensor,
+    perm: torch.Tensor,
+    v: torch.Tensor | None,
+    i0: torch.Tensor,
+    i1: torch.Tensor | None,
+    w: torch.Tensor | None,
+) -> torch.Tensor:
+    """``v (B, r) -> (B, r')``: ``v`` times the core slice at ``i0`` (or interpolated to ``w``)."""
+    r, n, rr = core.shape
+    b = i0.shape[0]
+    if v is None:  # first core, r == 1: the slices are the rows themselves
+        rows0 = perm[i0, 0]
+        return rows0 if i1 is None else torch.lerp(rows0, perm[i1, 0], w[:, None])
+    if n <= _GEMM_MAX_NODES:
+        u = (v @ core.reshape(r, n * rr)).view(b * n, rr)
+        base = torch.arange(b, device=v.device) * n
+        out0 = u[base + i0]
+        return out0 if i1 is None else torch.lerp(out0, u[base + i1], w[:, None])
+    out0 = torch.bmm(v.unsqueeze(1), perm[i0]).squeeze(1)
+    if i1 is None:
+        return out0
+    return torch.lerp(out0, torch.bmm(v.unsqueeze(1), perm[i1]).squeeze(1), w[:, None])
+
+
+def _contract(tt: TT, n: int, chunk: int, pick: _Pick) -> torch.Tensor:
     out = torch.empty(n, dtype=tt.dtype, device=tt.device)
+    perm = [c.permute(1, 0, 2).contiguous() for c in tt.cores]  # (n, r, r') for row gathers
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
-        v = slices_fn(0, s, e)[:, 0, :]  # (B, r1)
-        for k in range(1, tt.d):
-            v = torch.bmm(v.unsqueeze(1), slices_fn(k, s, e)).squeeze(1)
+        v = None
+        for k, core in enumerate(tt.cores):
+            v = _apply_core(core, perm[k], v, *pick(k, s, e))
         out[s:e] = v[:, 0]
     return out
 
@@ -53,12 +91,11 @@ def eval_indices(
             raise ValueError(
                 f"argument 'indices': entries must lie in [0, n_k) for shape {tt.shape}"
             )
-    perm = [c.permute(1, 0, 2) for c in tt.cores]  # (n, r, r') for row gathers
 
-    def slices(k: int, s: int, e: int) -> torch.Tensor:
-        return perm[k][indices[s:e, k]]
+    def pick(k: int, s: int, e: int):
+        return indices[s:e, k], None, None
 
-    return _contract(slices, tt, indices.shape[0], _chunk(tt, max_batch))
+    return _contract(tt, indices.shape[0], _chunk(tt, max_batch), pick)
 
 
 def point_slices(
@@ -114,8 +151,12 @@ def eval_points(
     # float32 interpolation weights (errors ~1e-7 * x / h, large on fine grids).
     points = points.to(device=tt.device, dtype=torch.promote_types(points.dtype, tt.dtype))
     i0, i1, w = grid.locate(points, out_of_range)
+    w = w.to(tt.dtype)
+    exact = [a.is_discrete for a in grid.axes]  # discrete axes: i1 == i0, no interpolation
 
-    def slices(k: int, s: int, e: int) -> torch.Tensor:
-        return point_slices(tt.cores[k], i0[s:e, k], i1[s:e, k], w[s:e, k])
+    def pick(k: int, s: int, e: int):
+        if exact[k]:
+            return i0[s:e, k], None, None
+        return i0[s:e, k], i1[s:e, k], w[s:e, k]
 
-    return _contract(slices, tt, points.shape[0], _chunk(tt, max_batch))
+    return _contract(tt, points.shape[0], _chunk(tt, max_batch), pick)
