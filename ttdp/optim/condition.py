@@ -14,9 +14,9 @@ from typing import NamedTuple
 import torch
 
 from ..tt.evaluate import DEFAULT_MAX_BATCH
-from ..tt.grid import Axis, Grid, OutOfRange
+from ..tt.grid import Grid, OutOfRange
+from ..tt.kernels import SliceTable, next_index, select_mv
 from ..tt.tensor import TT
-from ._kernels import SliceTable, select_mv
 from .errors import TTGOError
 
 __all__ = ["Conditioned", "GivenPlan", "condition"]
@@ -41,15 +41,6 @@ class Conditioned(NamedTuple):
     left: torch.Tensor
     cores: list[torch.Tensor]
     grid: Grid | None
-
-
-def _next_index(axis: Axis, device: torch.device) -> torch.Tensor | None:
-    n = axis.n
-    if axis.is_discrete:
-        return None
-    nxt = torch.arange(1, n + 1, device=device)
-    nxt[-1] = 0 if axis.periodic else n - 1
-    return nxt
 
 
 class GivenPlan:
@@ -77,14 +68,14 @@ class GivenPlan:
         self._stack = None
         self.tables: list[SliceTable | None] = []
         for j, ax in enumerate(axes):
-            nxt = _next_index(ax, self.device)
+            nxt = next_index(ax, self.device)
             if j == 0:
                 self.first = tt.cores[0][0]  # (n, r1)
                 self.tables.append(None)
             else:
                 self.tables.append(SliceTable(tt.cores[j], nxt))
         dev, dt = self.device, self.dtype
-        self._nxt0 = _next_index(axes[0], dev) if k else None
+        self._nxt0 = next_index(axes[0], dev) if k else None
         kinds = ["d" if a.is_discrete else "u" if a.is_uniform else "o" for a in axes]
         self._disc = [j for j in range(k) if kinds[j] == "d"]
         self._other = [j for j in range(k) if kinds[j] == "o"]

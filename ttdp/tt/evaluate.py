@@ -8,63 +8,38 @@ import torch
 
 from .._validate import check_int, check_tensor
 from .grid import Grid, OutOfRange
+from .kernels import SliceTable, next_index, select_mv
 from .tensor import TT
 
 __all__ = ["eval_indices", "eval_points", "point_slices", "DEFAULT_MAX_BATCH"]
 
 DEFAULT_MAX_BATCH = 2**16
-# Elements of one (B, r, r') slice batch. Gathered slices are streamed once, so a batch that
-# stays in L2 cache (~2 MiB in float64) runs 3-5x faster than a large one (measured on CPU).
-_CHUNK_BUDGET = 2**18
-_MIN_CHUNK = 256
-# A core with at most this many nodes is contracted by one GEMM, (B, r) @ (r, n r'), followed by
-# a row pick: n times the flops of gathering (B, r, r') slices, but dense GEMM is ~50x faster
-# per element than gather + batched matrix-vector products, so it wins for n below ~50.
-_GEMM_MAX_NODES = 48
+# Elements of one (B, r, r') slice batch: bounds the memory of the small-batch and GEMM paths of
+# :func:`ttdp.tt.kernels.select_mv`.
+_SLICE_BUDGET = 2**22
 
 
 def _chunk(tt: TT, max_batch: int) -> int:
     widest = max(c.shape[0] * c.shape[2] for c in tt.cores)
-    return max(1, min(max_batch, max(_MIN_CHUNK, _CHUNK_BUDGET // max(widest, 1))))
+    return max(1, min(max_batch, max(256, _SLICE_BUDGET // max(widest, 1))))
 
 
-# pick(k, s, e) -> (i0, i1, w) for rows s:e of core k; i1 and w are None for an exact lookup.
-_Pick = Callable[[int, int, int], tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]]
+# pick(k, s, e) -> (i0, w) for rows s:e of core k; w is None for an exact lookup.
+_Pick = Callable[[int, int, int], tuple[torch.Tensor, torch.Tensor | None]]
 
 
-def _apply_core(
-    core: torch.Tensor,
-    perm: torch.Tensor,
-    v: torch.Tensor | None,
-    i0: torch.Tensor,
-    i1: torch.Tensor | None,
-    w: torch.Tensor | None,
-) -> torch.Tensor:
-    """``v (B, r) -> (B, r')``: ``v`` times the core slice at ``i0`` (or interpolated to ``w``)."""
-    r, n, rr = core.shape
-    b = i0.shape[0]
-    if v is None:  # first core, r == 1: the slices are the rows themselves
-        rows0 = perm[i0, 0]
-        return rows0 if i1 is None else torch.lerp(rows0, perm[i1, 0], w[:, None])
-    if n <= _GEMM_MAX_NODES:
-        u = (v @ core.reshape(r, n * rr)).view(b * n, rr)
-        base = torch.arange(b, device=v.device) * n
-        out0 = u[base + i0]
-        return out0 if i1 is None else torch.lerp(out0, u[base + i1], w[:, None])
-    out0 = torch.bmm(v.unsqueeze(1), perm[i0]).squeeze(1)
-    if i1 is None:
-        return out0
-    return torch.lerp(out0, torch.bmm(v.unsqueeze(1), perm[i1]).squeeze(1), w[:, None])
-
-
-def _contract(tt: TT, n: int, chunk: int, pick: _Pick) -> torch.Tensor:
+def _contract(tt: TT, n: int, chunk: int, pick: _Pick, nxt: list) -> torch.Tensor:
     out = torch.empty(n, dtype=tt.dtype, device=tt.device)
-    perm = [c.permute(1, 0, 2).contiguous() for c in tt.cores]  # (n, r, r') for row gathers
+    first = tt.cores[0][0]  # (n_1, r_1): the first core's slices are rows
+    tables = [SliceTable(c, nx) for c, nx in zip(tt.cores[1:], nxt[1:], strict=True)]
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
-        v = None
-        for k, core in enumerate(tt.cores):
-            v = _apply_core(core, perm[k], v, *pick(k, s, e))
+        i0, w = pick(0, s, e)
+        v = first.index_select(0, i0)
+        if w is not None:
+            v = torch.lerp(v, first.index_select(0, nxt[0][i0]), w[:, None])
+        for k, table in enumerate(tables, start=1):
+            v = select_mv(v, table, *pick(k, s, e))
         out[s:e] = v[:, 0]
     return out
 
@@ -93,9 +68,9 @@ def eval_indices(
             )
 
     def pick(k: int, s: int, e: int):
-        return indices[s:e, k], None, None
+        return indices[s:e, k], None
 
-    return _contract(tt, indices.shape[0], _chunk(tt, max_batch), pick)
+    return _contract(tt, indices.shape[0], _chunk(tt, max_batch), pick, [None] * tt.d)
 
 
 def point_slices(
@@ -150,13 +125,12 @@ def eval_points(
     # Locate in the wider of the two dtypes: float32 points on a float64 TT would otherwise get
     # float32 interpolation weights (errors ~1e-7 * x / h, large on fine grids).
     points = points.to(device=tt.device, dtype=torch.promote_types(points.dtype, tt.dtype))
-    i0, i1, w = grid.locate(points, out_of_range)
+    # Partners nxt[i0] equal locate's i1 (tested); discrete axes are looked up exactly.
+    i0, _, w = grid.locate(points, out_of_range)
     w = w.to(tt.dtype)
-    exact = [a.is_discrete for a in grid.axes]  # discrete axes: i1 == i0, no interpolation
+    nxt = [next_index(a, tt.device) for a in grid.axes]
 
     def pick(k: int, s: int, e: int):
-        if exact[k]:
-            return i0[s:e, k], None, None
-        return i0[s:e, k], i1[s:e, k], w[s:e, k]
+        return i0[s:e, k], (None if nxt[k] is None else w[s:e, k])
 
-    return _contract(tt, points.shape[0], _chunk(tt, max_batch), pick)
+    return _contract(tt, points.shape[0], _chunk(tt, max_batch), pick, nxt)

@@ -3,8 +3,12 @@
 Each of ``B`` row vectors ``v[b]`` multiplies its own (optionally interpolated) core slice
 ``core[:, i[b], :]``. Gathering ``B`` slices and calling ``bmm`` moves ``B r r'`` numbers and runs
 ``B`` tiny GEMVs; above a few dozen rows it is about 10x faster (measured on the 2-core CPU, r = 60)
-to write the products as one sparse ``(B, n r) @ (n r, r')`` product whose rows hold ``v[b]``
-(scaled by the interpolation weights) at the columns of the selected slices.
+to write the products as a sparse ``(B, n r) @ (n r, r')`` product whose rows hold ``v[b]`` at
+the columns of the selected slices (one product per interpolation corner, then a lerp). For short axes
+(``n <= 16``) one dense GEMM ``(B, r) @ (r, n r')`` followed by a row pick is faster still: it does
+``n`` times the flops, but dense GEMM runs ~20x faster per element than the sparse product.
+
+Shared by TT evaluation (:mod:`ttdp.tt.evaluate`) and TTGO (:mod:`ttdp.optim`).
 """
 
 from __future__ import annotations
@@ -13,10 +17,29 @@ import warnings
 
 import torch
 
-__all__ = ["SliceTable", "select_mv"]
+from .grid import Axis
+
+__all__ = ["SliceTable", "select_mv", "next_index"]
 
 # Below this many rows the gather + bmm path has less fixed overhead than building a CSR matrix.
 _SPARSE_MIN_ROWS = 32
+# Up to this many slices, the dense GEMM path beats the sparse one (measured, r = 10..64).
+_GEMM_MAX_SLICES = 16
+
+
+def next_index(axis: Axis, device: torch.device | None = None) -> torch.Tensor | None:
+    """Interpolation partner of each node of ``axis``, as :meth:`Axis.locate` pairs them.
+
+    Returns:
+        ``(n,)`` long: ``i + 1``, with the last node paired with the first on periodic axes and
+        with itself otherwise; ``None`` for a discrete axis (never interpolated).
+    """
+    n = axis.n
+    if axis.is_discrete:
+        return None
+    nxt = torch.arange(1, n + 1, device=device)
+    nxt[-1] = 0 if axis.periodic else n - 1
+    return nxt
 
 
 class SliceTable:
@@ -37,10 +60,13 @@ class SliceTable:
         self.flat = self.perm.reshape(self.n * self.r, self.perm.shape[2])
         self.nxt = nxt
         self.pair = None if nxt is None else torch.cat([self.perm, self.perm[nxt]], dim=2)
-        # Periodic axes wrap (nxt[n-1] = 0); CSR rows then need their two column blocks swapped
-        # to keep column indices sorted, which some sparse backends require.
-        self.wraps = nxt is not None and bool((nxt < torch.arange(self.n, device=nxt.device)).any())
         self._ar = torch.arange(self.r, device=core.device)
+        # (r, n r') for the GEMM path; built only for short axes.
+        self.wide = (
+            self.perm.permute(1, 0, 2).reshape(self.r, -1)
+            if self.n <= _GEMM_MAX_SLICES
+            else None
+        )
 
 
 def _csr_mm(
@@ -82,17 +108,18 @@ def select_mv(
         out = torch.bmm(v.unsqueeze(1), table.pair.index_select(0, i0)).squeeze(1)
         half = out.shape[1] // 2
         return torch.lerp(out[:, :half], out[:, half:], w.unsqueeze(1))
-    base = i0.unsqueeze(1) * r + table._ar
+    if table.wide is not None:
+        u = (v @ table.wide).view(b * table.n, -1)
+        rows = torch.arange(b, device=v.device) * table.n
+        out = u.index_select(0, rows + i0)
+        if w is None:
+            return out
+        return torch.lerp(out, u.index_select(0, rows + table.nxt[i0]), w.unsqueeze(1))
+    height = table.flat.shape[0]
+    out = _csr_mm(b, i0.unsqueeze(1) * r + table._ar, v, height, table.flat)
     if w is None:
-        return _csr_mm(b, base, v, table.flat.shape[0], table.flat)
-    i1 = table.nxt[i0]
-    w1 = w.unsqueeze(1)
-    a, c = v - v * w1, v * w1
-    second = i1.unsqueeze(1) * r + table._ar
-    if table.wraps:
-        swap = (i1 < i0).unsqueeze(1)
-        base, second = torch.where(swap, second, base), torch.where(swap, base, second)
-        a, c = torch.where(swap, c, a), torch.where(swap, a, c)
-    cols = torch.cat([base, second], dim=1)
-    vals = torch.cat([a, c], dim=1)
-    return _csr_mm(b, cols, vals, table.flat.shape[0], table.flat)
+        return out
+    # Two products and a lerp of the (B, r') results beat one product with 2 r entries per row
+    # (1.0-3x, measured): no concatenation, and no column swaps where periodic axes wrap.
+    second = _csr_mm(b, table.nxt[i0].unsqueeze(1) * r + table._ar, v, height, table.flat)
+    return torch.lerp(out, second, w.unsqueeze(1))
