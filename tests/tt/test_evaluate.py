@@ -148,7 +148,7 @@ def test_eval_points_both_contraction_paths_match_dense(dtype):
     pts = torch.stack([u[:, 0], (u[:, 1] - 0.5) * 8, (u[:, 2] * 3).floor().clamp(max=2),
                        2 * u[:, 3], u[:, 4]], dim=1)
     expected = _dense_interp(full(tt).double(), grid, pts)
-    for max_batch in (n, 100):
+    for max_batch in (n, 100, 20):  # 20: below the sparse-product threshold
         torch.testing.assert_close(eval_points(tt, pts.to(dtype), max_batch=max_batch).double(),
                                    expected, **TOL[dtype])
     idx = grid.random_indices(n, g)

@@ -4,9 +4,10 @@ Each of ``B`` row vectors ``v[b]`` multiplies its own (optionally interpolated) 
 ``core[:, i[b], :]``. Gathering ``B`` slices and calling ``bmm`` moves ``B r r'`` numbers and runs
 ``B`` tiny GEMVs; above a few dozen rows it is about 10x faster (measured on the 2-core CPU, r = 60)
 to write the products as a sparse ``(B, n r) @ (n r, r')`` product whose rows hold ``v[b]`` at
-the columns of the selected slices (one product per interpolation corner, then a lerp). For short axes
-(``n <= 16``) one dense GEMM ``(B, r) @ (r, n r')`` followed by a row pick is faster still: it does
-``n`` times the flops, but dense GEMM runs ~20x faster per element than the sparse product.
+the columns of the selected slices (one product per interpolation corner, then a lerp). For
+short axes and narrow right ranks one dense GEMM ``(B, r) @ (r, n r')`` followed by a row pick is
+faster still: it does ``n`` times the flops, but dense GEMM runs ~10x faster per element than
+the sparse product, whose per-entry index work also dominates when ``r'`` is small.
 
 Shared by TT evaluation (:mod:`ttdp.tt.evaluate`) and TTGO (:mod:`ttdp.optim`).
 """
@@ -23,8 +24,12 @@ __all__ = ["SliceTable", "select_mv", "next_index"]
 
 # Below this many rows the gather + bmm path has less fixed overhead than building a CSR matrix.
 _SPARSE_MIN_ROWS = 32
-# Up to this many slices, the dense GEMM path beats the sparse one (measured, r = 10..64).
-_GEMM_MAX_SLICES = 16
+
+
+def _gemm_wins(n: int, r_out: int) -> bool:
+    # Per row, measured on the 2-core CPU (r = 9..120): GEMM ~0.07 n r r' ns; sparse ~r (0.5 r' + 5)
+    # ns. So GEMM for n r' <= 7 r' + 70: n <= 77 at r' = 1, n <= 24 at r' = 4, n <= 10 at r' = 20.
+    return n * r_out <= 7 * r_out + 70
 
 
 def next_index(axis: Axis, device: torch.device | None = None) -> torch.Tensor | None:
@@ -61,10 +66,10 @@ class SliceTable:
         self.nxt = nxt
         self.pair = None if nxt is None else torch.cat([self.perm, self.perm[nxt]], dim=2)
         self._ar = torch.arange(self.r, device=core.device)
-        # (r, n r') for the GEMM path; built only for short axes.
+        # (r, n r') for the GEMM path, where it is the faster one.
         self.wide = (
             self.perm.permute(1, 0, 2).reshape(self.r, -1)
-            if self.n <= _GEMM_MAX_SLICES
+            if _gemm_wins(self.n, self.perm.shape[2])
             else None
         )
 
@@ -108,6 +113,13 @@ def select_mv(
         out = torch.bmm(v.unsqueeze(1), table.pair.index_select(0, i0)).squeeze(1)
         half = out.shape[1] // 2
         return torch.lerp(out[:, :half], out[:, half:], w.unsqueeze(1))
+    if table.perm.shape[2] == 1:
+        # Last core (r' = 1): each product is a dot with one gathered row, cheapest elementwise.
+        rows = table.perm[:, :, 0]
+        sl = rows.index_select(0, i0)
+        if w is not None:
+            sl = torch.lerp(sl, rows.index_select(0, table.nxt[i0]), w.unsqueeze(1))
+        return (v * sl).sum(1, keepdim=True)
     if table.wide is not None:
         u = (v @ table.wide).view(b * table.n, -1)
         rows = torch.arange(b, device=v.device) * table.n
