@@ -19,7 +19,6 @@ import platform
 import statistics
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 # BLAS threads of numpy (teneva) must be set before numpy loads.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -27,11 +26,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
-from ttdp._io import atomic_write_text  # noqa: E402
 from ttdp.tt import Axis, Grid, cross, eval_indices  # noqa: E402
 
-RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## TT-Cross"
 N_TEST = 10_000
 MAX_RANK = 100
@@ -317,15 +315,6 @@ def render(rows, peers, notes, repeats, threads, load0, load1, total) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(text: str) -> None:
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    start = old.find(SECTION + "\n")
-    if start < 0:
-        new = old.rstrip("\n") + "\n\n" + text
-    else:
-        nxt = old.find("\n## ", start + len(SECTION))
-        new = old[:start] + text + ("" if nxt < 0 else old[nxt:])
-    atomic_write_text(new.rstrip("\n") + "\n", RESULTS)
 
 
 def main() -> None:
@@ -338,7 +327,7 @@ def main() -> None:
     text = run(a.repeats, a.threads, a.only)
     print(text)
     if not a.no_write:
-        write_section(text)
+        write_section(SECTION, text)
 
 
 if __name__ == "__main__":

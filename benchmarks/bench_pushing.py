@@ -16,27 +16,19 @@ from __future__ import annotations
 
 import argparse
 import platform
-import re
 import statistics
 import time
-from pathlib import Path
 
 import torch
+from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
 from ttdp.experiments import bench_run
 from ttdp.runs import evaluate_policy, load_policy, read_history
 from ttdp.sim import CentrePushBaseline
 
-RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## Pushing"
 
 
-def _write_section(text: str) -> None:
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    body = f"{SECTION}\n\n{text.strip()}\n"
-    pat = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    new = pat.sub(body + "\n", old) if pat.search(old) else old.rstrip() + "\n\n" + body
-    RESULTS.write_text(new)
 
 
 def main() -> None:
@@ -110,7 +102,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     if not a.no_write:
-        _write_section(text)
+        write_section(SECTION, text)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
-RESULTS = Path(__file__).with_name("RESULTS.md")
+from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
+
 SECTION = "## Solver"
 
 # (system, preset overrides per size, solver overrides). Sizes grow ~2x per state axis.
@@ -247,18 +248,6 @@ def run(threads: int, quick: bool, timeout: float, dense_gib: float) -> str:
     return "\n".join(lines)
 
 
-def write_section(text: str) -> None:
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    start = old.find(SECTION + "\n")
-    if start < 0:
-        new = old.rstrip("\n") + "\n\n" + text
-    else:
-        nxt = old.find("\n## ", start + len(SECTION))
-        new = old[:start] + text + ("" if nxt < 0 else old[nxt:])
-    fd, tmp = tempfile.mkstemp(dir=RESULTS.parent, prefix=".RESULTS.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(new.rstrip("\n") + "\n")
-    os.replace(tmp, RESULTS)
 
 
 def main() -> None:
@@ -280,7 +269,7 @@ def main() -> None:
     text = run(a.threads, a.quick, a.timeout, a.dense_gib)
     print(text)
     if not a.no_write:
-        write_section(text)
+        write_section(SECTION, text)
 
 
 if __name__ == "__main__":

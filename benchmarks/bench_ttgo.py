@@ -19,16 +19,14 @@ import math
 import os
 import platform
 import statistics
-import tempfile
 import time
-from pathlib import Path
 
 import torch
+from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
 from ttdp.optim import EXACT, SOLVER, TTGOConfig, argmax, condition, global_max, global_min, prepare
 from ttdp.tt import TT, Axis, Grid, eval_indices
 
-RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## TTGO"
 
 
@@ -303,18 +301,6 @@ def run(threads: list[int], quick: bool) -> str:
     return "\n".join(head)
 
 
-def write_section(text: str) -> None:
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    start = old.find(SECTION + "\n")
-    if start < 0:
-        new = old.rstrip("\n") + "\n\n" + text
-    else:
-        nxt = old.find("\n## ", start + len(SECTION))
-        new = old[:start] + text + ("" if nxt < 0 else old[nxt:])
-    fd, tmp = tempfile.mkstemp(dir=RESULTS.parent, prefix=".RESULTS.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(new.rstrip("\n") + "\n")
-    os.replace(tmp, RESULTS)
 
 
 def main() -> None:
@@ -331,7 +317,7 @@ def main() -> None:
     text = run([int(t) for t in a.threads.split(",")], a.quick)
     print(text)
     if not a.no_write:
-        write_section(text)
+        write_section(SECTION, text)
 
 
 if __name__ == "__main__":
