@@ -152,3 +152,22 @@ def test_initial_tts_restart_near_the_fixed_point():
     assert again.history[0].delta < 1e-3
     with pytest.raises(ValueError, match="initial_a"):
         solve(prob, cfg, initial_a=done.V)
+
+
+def test_warns_when_a_rank_cap_keeps_the_cross_inaccurate():
+    import warnings
+
+    from ttdp.dp import CrossAccuracyWarning
+
+    prob = small_pendulum()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CrossAccuracyWarning)
+        solve(prob, SMALL)  # full-rank caps on a 12 x 11 grid: accurate, no warning
+    capped = SMALL.replace(max_rank_v=1, max_rank_a=1)
+    with pytest.warns(CrossAccuracyWarning) as got:
+        sol = solve(prob, capped)
+    msgs = [str(w.message) for w in got if w.category is CrossAccuracyWarning]
+    assert 1 <= len(msgs) <= 2  # at most once per phase
+    assert all("rank cap binds" in m and "max_rank_" in m for m in msgs)
+    errs = [(r.cross_error_v, r.cross_error_a) for r in sol.history]
+    assert any(max(e) > 10 * 1e-4 for e in errs)

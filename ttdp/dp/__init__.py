@@ -33,7 +33,7 @@ from .history import (
 from .policy import Policy
 from .problem import NonFiniteError, Problem, ProblemError, RewardScaling
 from .solution import Solution
-from .solver import Callback, solve
+from .solver import Callback, CrossAccuracyWarning, solve
 
 __all__ = [
     "Problem",
@@ -46,6 +46,7 @@ __all__ = [
     "ConfigMismatch",
     "solve",
     "Callback",
+    "CrossAccuracyWarning",
     "Solution",
     "Policy",
     "IterationRecord",

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+import warnings
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -41,13 +42,51 @@ from .history import IterationRecord, StopReason
 from .problem import Problem, ProblemError
 from .solution import Solution
 
-__all__ = ["solve", "Callback"]
+__all__ = ["solve", "Callback", "CrossAccuracyWarning"]
 
 Callback = Callable[[IterationRecord], "bool | None"]
 PathLike = str | os.PathLike
 _SEED_HIGH = 2**31 - 1
 # Flat state indices must fit in int64 for the policy cache.
 _MAX_CACHE_STATES = 2**62
+# A cross whose validation error exceeds this multiple of its eps did not converge; the iterates
+# built on it are unreliable (measured: cart-pole at its rank caps drifts to a 100 % wrong V).
+_ACCURACY_FACTOR = 10.0
+
+
+class CrossAccuracyWarning(UserWarning):
+    """A value or advantage cross stayed far above its target accuracy (usually a rank cap)."""
+
+
+def _check_accuracy(
+    cfg: SolverConfig, history: list[IterationRecord], warned: set[str], final: bool
+) -> None:
+    """Warn once per phase when a cross's validation error stays far above its eps.
+
+    During the run only a miss that persists for 3 iterations counts (a cold first iteration
+    can miss and recover); at the end the last iteration alone decides, as it made the result.
+    """
+    span = 1 if final else 3
+    recent = history[-span:]
+    if len(recent) < span:
+        return
+    last = recent[-1]
+    phases = (("value", "v", cfg.eps_v, cfg.max_rank_v, max(last.ranks_v)),
+              ("advantage", "a", cfg.eps_a, cfg.max_rank_a, max(last.ranks_a)))
+    for phase, suffix, eps, cap, rank in phases:
+        errs = [getattr(r, f"cross_error_{suffix}") for r in recent]
+        # NaN (no cross that phase) compares False, so it never warns.
+        if phase in warned or not all(e > _ACCURACY_FACTOR * eps for e in errs):
+            continue
+        warned.add(phase)
+        hint = (f"the rank cap binds: raise max_rank_{suffix}" if rank >= cap
+                else f"raise max_sweeps_{suffix} or max_rank_{suffix}")
+        warnings.warn(
+            f"iteration {last.iteration}: the {phase} cross ended with a validation error of "
+            f"{errs[-1]:.2e}, above {_ACCURACY_FACTOR:g} x eps_{suffix} = {eps:g} (rank {rank}, "
+            f"cap {cap}); {hint}. The solution may be far from the exact one.",
+            CrossAccuracyWarning, stacklevel=3,
+        )
 
 
 class _Context:
@@ -271,6 +310,11 @@ def solve(
     Returns:
         :class:`Solution` with the final ``V``, ``A``, history and stop reason.
 
+    Warns:
+        CrossAccuracyWarning: once per phase, when a value or advantage cross keeps a
+            validation error above 10 x its eps for 3 iterations, or in the last iteration
+            (typically a binding rank cap).
+
     Raises:
         ProblemMismatch, ConfigMismatch: ``resume`` belongs to another problem or config.
         CheckpointError: ``resume`` is unreadable. NonFiniteError: the model gave NaN/inf.
@@ -312,6 +356,7 @@ def solve(
             save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, None), checkpoint)
 
     stop = None
+    warned: set[str] = set()
     while stop is None:
         if history and history[-1].delta <= cfg.delta_max:
             stop = StopReason.CONVERGED
@@ -322,6 +367,7 @@ def solve(
         k += 1
         v, a, rec = _iteration(ctx, v, a, k, rng)
         history.append(rec)
+        _check_accuracy(cfg, history, warned, final=False)
         if checkpoint is not None:
             t0 = time.perf_counter()
             save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, None), checkpoint)
@@ -331,6 +377,7 @@ def solve(
             history[-1] = rec
         if callback is not None and callback(rec):
             stop = StopReason.CALLBACK
+    _check_accuracy(cfg, history, warned, final=True)
     if checkpoint is not None:
         save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, stop), checkpoint)
     return Solution(
