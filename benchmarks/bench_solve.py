@@ -1,17 +1,21 @@
 """Solver benchmark: TT value iteration (``ttdp.dp.solve``) vs dense value iteration.
 
-For each reference problem (pendulum, point mass with obstacle, hybrid toy, cart-pole) and
-growing grids, both methods run in the same invocation, each in a fresh subprocess so that its
-peak memory can be read (``VmHWM`` minus the resident size just before the solve). Reported:
-wall time, extra peak memory, iterations, TT ranks and stored bytes, and the relative L2 error
-of the TT value function against the dense one on the grid. The dense method stops at a memory
-limit (its transition table is ``states x actions x corners``); beyond it only the TT runs.
+For each reference problem (pendulum, point mass with obstacle, hybrid toy, cart-pole) and the
+pusher-slider, at growing grids, both methods run in the same invocation, each in a fresh
+subprocess so that its peak memory can be read (``VmHWM`` minus the resident size just before
+the solve). Reported: wall time, extra peak memory, iterations, TT ranks and stored bytes, and
+the relative L2 error of the TT value function against the dense one on the grid. The dense
+method stops at a memory limit (its transition table is ``states x actions x corners``); beyond
+it only the TT runs.
 
 Dense: ``DenseConfig(n_eval=10, tol=1e-8, memory_limit=--dense-gib)``. TT: each system's
-``tiny`` solver preset with the rank caps given below (``BENCH``).
+``tiny`` solver preset with the rank caps given below (``BENCH``); the pusher-slider uses the
+``quick`` training preset's solver.
 
 Usage: ``python benchmarks/bench_solve.py [--threads 1] [--quick] [--no-write]
-[--timeout 600] [--dense-gib 4]``. Writes the ``## Solver`` section of benchmarks/RESULTS.md.
+[--timeout 600] [--dense-gib 4] [--systems NAME ...]``. Stores the measurements per system in
+``benchmarks/bench_solve.json`` and writes the ``## Solver`` section of benchmarks/RESULTS.md
+from all stored systems.
 """
 
 from __future__ import annotations
@@ -28,7 +32,10 @@ from pathlib import Path
 
 from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
+from ttdp._io import atomic_write_text
+
 SECTION = "## Solver"
+RAW = Path(__file__).with_name("bench_solve.json")
 
 # (system, preset overrides per size, solver overrides). Sizes grow ~2x per state axis.
 BENCH: dict[str, dict] = {
@@ -68,7 +75,21 @@ BENCH: dict[str, dict] = {
             dict(n_x=17, n_v=17, n_theta=61, n_omega=41, n_force=11),
             dict(n_x=21, n_v=21, n_theta=81, n_omega=61, n_force=13),
         ],
-        "solver": dict(max_rank_v=64, max_rank_a=160),
+        # Measured at 13x13x41x31: caps 64/160 bind (A needs rank ~210) and the solve drifts to a
+        # 140 % wrong V; 128/320 with 15 advantage sweeps converges to 0.3 %.
+        "solver": dict(max_rank_v=128, max_rank_a=320, max_sweeps_a=15),
+    },
+    # The flagship: a 6-D state (one discrete axis) and 3-D action (one discrete), solved with
+    # the `quick` training preset's solver. The last size is the `quick` grid itself.
+    "pusher_slider": {
+        "sizes": [
+            dict(n_block=7, n_theta=8, n_px=3, n_py=3, n_vn=3, n_vt=3),
+            dict(n_block=9, n_theta=12, n_px=4, n_py=5, n_vn=5, n_vt=5),
+            dict(n_block=11, n_theta=12, n_px=4, n_py=5, n_vn=5, n_vt=5),
+            dict(n_block=25, n_theta=24, n_px=6, n_py=9, n_vn=7, n_vt=7),
+            dict(n_block=51, n_theta=48, n_px=8, n_py=17, n_vn=11, n_vt=11),
+        ],
+        "solver": dict(),
     },
 }
 QUICK_SIZES = 2
@@ -90,10 +111,18 @@ def worker(system: str, size: int, method: str, out: str, threads: int, dense_gi
     from ttdp.dp import DenseConfig, DenseTooLarge, dense_value_iteration, solve, table_bytes
 
     torch.set_num_threads(threads)
-    mod = getattr(systems, system)
     spec = BENCH[system]
-    prob = mod.make_problem("tiny", **spec["sizes"][size])
-    cfg = mod.PRESETS["tiny"].solver.replace(**spec["solver"])
+    if system == "pusher_slider":
+        from ttdp.presets import TRAIN_PRESETS
+        from ttdp.systems.pusher_slider import make_grids
+        from ttdp.systems.pusher_slider.task import make_problem
+
+        prob = make_problem(make_grids(f"bench{size}", **spec["sizes"][size]))
+        cfg = TRAIN_PRESETS["quick"].solver.replace(**spec["solver"])
+    else:
+        mod = getattr(systems, system)
+        prob = mod.make_problem("tiny", **spec["sizes"][size])
+        cfg = mod.PRESETS["tiny"].solver.replace(**spec["solver"])
     states = 1
     for n in prob.state_grid.shape:
         states *= n
@@ -159,95 +188,111 @@ def _fmt_mem(mib: float) -> str:
     return f"{mib:,.0f}" if mib >= 10 else f"{mib:.1f}"
 
 
-def run(threads: int, quick: bool, timeout: float, dense_gib: float) -> str:
+def measure(system: str, threads: int, quick: bool, timeout: float, dense_gib: float) -> dict:
+    """All sizes of one system, TT then dense (dense stops after its first failure)."""
     import torch
 
-    t_all = time.perf_counter()
+    t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
+    spec = BENCH[system]
     rows = []
-    notes = []
     with tempfile.TemporaryDirectory() as tmp:
-        for system, spec in BENCH.items():
-            sizes = range(QUICK_SIZES if quick else len(spec["sizes"]))
-            dense_dead = False
-            for k in sizes:
-                tt = run_one(system, k, "tt", tmp, threads, timeout, dense_gib)
-                if dense_dead:
-                    dn = {"status": "skipped"}
-                else:
-                    dn = run_one(system, k, "dense", tmp, threads, timeout, dense_gib)
-                    dense_dead = dn["status"] != "ok"
-                err = None
-                if tt.get("status") == "ok" and dn.get("status") == "ok":
-                    vt = torch.load(tt["values"])
-                    vd = torch.load(dn["values"])
-                    err = float((vt - vd).norm() / vd.norm())
-                rows.append((system, spec["sizes"][k], tt, dn, err))
-                print(system, k, tt.get("status"), f"{tt.get('seconds', 0):.1f}s",
-                      dn.get("status"), f"{dn.get('seconds', 0):.1f}s", err, flush=True)
-                if dn.get("status") == "too_large":
-                    notes.append(
-                        f"{system} size {k}: dense table would need "
-                        f"{dn['table_bytes'] / 2**30:.1f} GiB > limit {dense_gib} GiB"
-                    )
-    load1 = os.getloadavg()[0]
+        dense_dead = False
+        for k in range(QUICK_SIZES if quick else len(spec["sizes"])):
+            tt = run_one(system, k, "tt", tmp, threads, timeout, dense_gib)
+            if dense_dead:
+                dn = {"status": "skipped"}
+            else:
+                dn = run_one(system, k, "dense", tmp, threads, timeout, dense_gib)
+                dense_dead = dn["status"] != "ok"
+            err = None
+            if tt.get("status") == "ok" and dn.get("status") == "ok":
+                vt = torch.load(tt.pop("values"))
+                vd = torch.load(dn.pop("values"))
+                err = float((vt - vd).norm() / vd.norm())
+            tt.pop("values", None)
+            dn.pop("values", None)
+            rows.append({"size": k, "tt": tt, "dense": dn, "error": err})
+            print(system, k, tt.get("status"), f"{tt.get('seconds', 0):.1f}s",
+                  dn.get("status"), f"{dn.get('seconds', 0):.1f}s", err, flush=True)
+    return {
+        "command": f"python benchmarks/bench_solve.py --threads {threads} --systems {system}"
+                   + (" --quick" if quick else ""),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "torch": torch.__version__, "machine": platform.machine(), "cores": os.cpu_count(),
+        "threads": threads, "dense_gib": dense_gib, "timeout": timeout,
+        "load": [load0, os.getloadavg()[0]], "seconds": time.perf_counter() - t0,
+        "rows": rows,
+    }
+
+
+def _row(system: str, r: dict) -> str:
+    tt, dn, err = r["tt"], r["dense"], r["error"]
+    ref = tt if "states" in tt else dn
+    shape = "x".join(map(str, ref.get("state_shape", []))) or "?"
+    acts = "x".join(map(str, ref.get("action_shape", []))) or "?"
+    pairs = ref.get("states", 0) * ref.get("actions", 0)
+    if tt.get("status") == "ok":
+        tt_cols = (f"{tt['seconds']:.1f} | {_fmt_mem(tt['peak_mib'])} | {tt['iterations']} | "
+                   f"{tt['stop']} | {tt['rank_v']}/{tt['rank_a']} | "
+                   f"{tt['cross_error_a']:.1e} | {tt['tt_bytes'] / 1024:,.0f} | "
+                   f"{tt['evaluations']:,}")
+    else:
+        tt_cols = f"{tt.get('status')} (> {tt.get('seconds', 0):.0f} s) | | | | | | |"
+    if dn.get("status") == "ok":
+        dn_cols = (f"{dn['seconds']:.1f} | {_fmt_mem(dn['peak_mib'])} | {dn['iterations']} | "
+                   f"{dn['table_bytes'] / 2**20:,.0f}")
+    elif dn.get("status") == "too_large":
+        dn_cols = f"too large | | | {dn['table_bytes'] / 2**20:,.0f}"
+    else:
+        dn_cols = f"{dn.get('status')} | | |"
+    ratio = (f"{dn['seconds'] / tt['seconds']:.2f}"
+             if tt.get("status") == "ok" and dn.get("status") == "ok" else "")
+    e = f"{err:.2e}" if err is not None else ""
+    return (f"| {system} | {shape} | {acts} | {pairs:,} | {tt_cols} | {dn_cols} | {ratio} "
+            f"| {e} |")
+
+
+def render(raw: dict) -> str:
+    """The RESULTS.md section from the stored measurements of every system."""
     lines = [
         SECTION,
         "",
-        f"`python benchmarks/bench_solve.py --threads {threads}{' --quick' if quick else ''}`: "
-        f"torch {torch.__version__}, float64, CPU ({platform.machine()}, {os.cpu_count()} "
-        f"cores), {threads} thread(s), load average {load0:.1f} before / {load1:.1f} after "
-        f"(shared machine), {time.perf_counter() - t_all:.0f} s in all. Each solve runs alone "
-        "in a fresh subprocess; memory = peak resident size minus the size before the solve.",
+        "`python benchmarks/bench_solve.py --threads 1` (all systems; `--systems NAME` re-measures"
+        " one and keeps the others' stored rows, `benchmarks/bench_solve.json`). Each solve runs "
+        "alone in a fresh subprocess, float64 on the CPU; memory = peak resident size minus the "
+        "size before the solve; a solve past the timeout is stopped.",
         "",
         "TT = `ttdp.dp.solve` with the system's `tiny` solver preset "
-        "(eps, n_v, delta_max as in `ttdp/systems/*.py`) and rank caps "
-        + ", ".join(f"{s} V/A {BENCH[s]['solver']['max_rank_v']}/"
-                    f"{BENCH[s]['solver']['max_rank_a']}" for s in BENCH)
-        + ". Dense = `dense_value_iteration` with `n_eval=10, tol=1e-8` (converged to "
-        "near machine precision) on the same grid, interpolation and projection. Error = "
-        "relative L2 distance of the TT value function to the dense one over all grid "
-        "states. `ratio` = dense time / TT time (> 1: TT faster). `stop`: converged "
-        "(delta <= delta_max) or max_iterations; `errA` = validation error of the last "
-        "advantage cross (far above eps_a means the rank cap binds).",
+        "(eps, n_v, delta_max as in `ttdp/systems/*.py`) with "
+        + ", ".join(f"{s} " + " ".join(f"{k}={v}" for k, v in BENCH[s]["solver"].items())
+                    for s in BENCH if BENCH[s]["solver"])
+        + "; pusher_slider with the `quick` training preset's solver (`ttdp/presets.py`: eps "
+        "1e-3, rank caps V/A 40/60, n_v = 2, up to 80 iterations). Dense = "
+        "`dense_value_iteration` with `n_eval=10, tol=1e-8` (converged to near machine "
+        "precision) on the same grid, interpolation and projection, up to a transition table "
+        "of `--dense-gib` (4 GiB). Error = relative L2 distance of the TT value function to "
+        "the dense one over all grid states. `ratio` = dense time / TT time (> 1: TT faster). "
+        "`stop`: converged (delta <= delta_max) or max_iterations; `errA` = validation error "
+        "of the last advantage cross (far above eps_a: the cross did not converge, by rank cap "
+        "or sweep limit).",
         "",
         "| system | state grid | actions | states x actions | TT s | TT MiB | TT it | stop "
         "| rank V/A | errA | TT stored KiB | evals | dense s | dense MiB | dense it "
         "| table MiB | ratio | error |",
         "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for system, _, tt, dn, err in rows:
-        ref = tt if "states" in tt else dn
-        shape = "x".join(map(str, ref.get("state_shape", []))) or "?"
-        acts = "x".join(map(str, ref.get("action_shape", []))) or "?"
-        pairs = ref.get("states", 0) * ref.get("actions", 0)
-        if tt.get("status") == "ok":
-            tt_cols = (f"{tt['seconds']:.1f} | {_fmt_mem(tt['peak_mib'])} | {tt['iterations']} | "
-                       f"{tt['stop']} | {tt['rank_v']}/{tt['rank_a']} | "
-                       f"{tt['cross_error_a']:.1e} | {tt['tt_bytes'] / 1024:,.0f} | "
-                       f"{tt['evaluations']:,}")
-        else:
-            tt_cols = f"{tt.get('status')} | | | | | | |"
-        if dn.get("status") == "ok":
-            dn_cols = (f"{dn['seconds']:.1f} | {_fmt_mem(dn['peak_mib'])} | {dn['iterations']} | "
-                       f"{dn['table_bytes'] / 2**20:,.0f}")
-        elif dn.get("status") == "too_large":
-            dn_cols = f"too large | | | {dn['table_bytes'] / 2**20:,.0f}"
-        else:
-            dn_cols = f"{dn.get('status')} | | |"
-        ratio = (f"{dn['seconds'] / tt['seconds']:.2f}"
-                 if tt.get("status") == "ok" and dn.get("status") == "ok" else "")
-        e = f"{err:.2e}" if err is not None else ""
-        lines.append(f"| {system} | {shape} | {acts} | {pairs:,} | {tt_cols} | {dn_cols} | "
-                     f"{ratio} | {e} |")
-    lines.append("")
-    for n in notes:
-        lines.append(f"- {n}.")
-    if notes:
-        lines.append("")
-    return "\n".join(lines)
-
-
+    runs = []
+    for system in BENCH:
+        if system not in raw:
+            continue
+        m = raw[system]
+        lines += [_row(system, r) for r in m["rows"]]
+        runs.append(f"- {system}: measured {m['date']}, torch {m['torch']}, {m['machine']} "
+                    f"{m['cores']} cores, {m['threads']} thread(s), load average "
+                    f"{m['load'][0]:.1f} before / {m['load'][1]:.1f} after (shared machine), "
+                    f"{m['seconds']:.0f} s in all, timeout {m['timeout']:.0f} s per solve.")
+    return "\n".join(lines + ["", *runs, ""])
 
 
 def main() -> None:
@@ -259,6 +304,8 @@ def main() -> None:
     p.add_argument("--timeout", type=float, default=600.0, help="seconds per solve")
     p.add_argument("--dense-gib", type=float, default=4.0,
                    help="memory limit of the dense transition table [GiB]")
+    p.add_argument("--systems", nargs="+", choices=list(BENCH), default=list(BENCH),
+                   help="systems to measure (default all); the others keep their stored rows")
     p.add_argument("--worker", nargs=4, metavar=("SYSTEM", "SIZE", "METHOD", "OUT"),
                    help=argparse.SUPPRESS)
     a = p.parse_args()
@@ -266,7 +313,12 @@ def main() -> None:
         system, size, method, out = a.worker
         worker(system, int(size), method, out, a.threads, a.dense_gib)
         return
-    text = run(a.threads, a.quick, a.timeout, a.dense_gib)
+    raw = json.loads(RAW.read_text()) if RAW.exists() else {}
+    for system in a.systems:
+        raw[system] = measure(system, a.threads, a.quick, a.timeout, a.dense_gib)
+        if not a.no_write:  # store after each system: a long run keeps what it measured
+            atomic_write_text(json.dumps(raw, indent=1) + "\n", RAW)
+    text = render(raw)
     print(text)
     if not a.no_write:
         write_section(SECTION, text)
