@@ -306,6 +306,8 @@ def main() -> None:
                    help="memory limit of the dense transition table [GiB]")
     p.add_argument("--systems", nargs="+", choices=list(BENCH), default=list(BENCH),
                    help="systems to measure (default all); the others keep their stored rows")
+    p.add_argument("--render", action="store_true",
+                   help="measure nothing: rewrite the section from the stored rows")
     p.add_argument("--worker", nargs=4, metavar=("SYSTEM", "SIZE", "METHOD", "OUT"),
                    help=argparse.SUPPRESS)
     a = p.parse_args()
@@ -314,7 +316,7 @@ def main() -> None:
         worker(system, int(size), method, out, a.threads, a.dense_gib)
         return
     raw = json.loads(RAW.read_text()) if RAW.exists() else {}
-    for system in a.systems:
+    for system in [] if a.render else a.systems:
         raw[system] = measure(system, a.threads, a.quick, a.timeout, a.dense_gib)
         if not a.no_write:  # store after each system: a long run keeps what it measured
             atomic_write_text(json.dumps(raw, indent=1) + "\n", RAW)
