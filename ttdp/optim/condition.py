@@ -13,9 +13,9 @@ from typing import NamedTuple
 
 import torch
 
+from ..tt._kernels import SliceTable, chain_mv, next_index
 from ..tt.evaluate import DEFAULT_MAX_BATCH
 from ..tt.grid import Grid, OutOfRange
-from ..tt.kernels import SliceTable, next_index, select_mv
 from ..tt.tensor import TT
 from .errors import TTGOError
 
@@ -186,28 +186,18 @@ class GivenPlan:
         if self.k == 0:
             return torch.ones(n, 1, device=self.device, dtype=self.dtype)
         i0, w = self.locate(x)
-        a0 = i0[:, 0]
-        v = self.first.index_select(0, a0)
-        if self._nxt0 is not None:
-            v = torch.lerp(v, self.first.index_select(0, self._nxt0[a0]), w[:, :1])
-        if self.k == 1:
-            return v
-        if n <= _STACK_MAX_ROWS:
-            # Few states: per-op overhead dominates, so gather and interpolate the slices of all
-            # axes at once (discrete axes have w = 0) and chain k - 1 small matmuls.
-            stack, offsets, rmax = self._stacked()
-            pairs = stack[i0[:, 1:] + offsets]  # (n, k-1, R, 2R)
-            sl = torch.lerp(pairs[..., :rmax], pairs[..., rmax:], w[:, 1:, None, None])
-            out = torch.nn.functional.pad(v, (0, rmax - v.shape[1])).unsqueeze(1)
-            for j in range(self.k - 1):
-                out = torch.bmm(out, sl[:, j])
-            return out[:, 0, : self.r_out]
-        for j in range(1, self.k):
-            if self.axes[j].is_discrete:
-                v = select_mv(v, self.tables[j], i0[:, j])
-            else:
-                v = select_mv(v, self.tables[j], i0[:, j], w[:, j])
-        return v
+        if self.k == 1 or n > _STACK_MAX_ROWS:
+            return chain_mv(self.first, self._nxt0, self.tables[1:], i0, w)
+        # Few states: per-op overhead dominates, so gather and interpolate the slices of all
+        # axes at once (discrete axes have w = 0) and chain k - 1 small matmuls.
+        v = chain_mv(self.first, self._nxt0, [], i0, w)  # the first core only
+        stack, offsets, rmax = self._stacked()
+        pairs = stack[i0[:, 1:] + offsets]  # (n, k-1, R, 2R)
+        sl = torch.lerp(pairs[..., :rmax], pairs[..., rmax:], w[:, 1:, None, None])
+        out = torch.nn.functional.pad(v, (0, rmax - v.shape[1])).unsqueeze(1)
+        for j in range(self.k - 1):
+            out = torch.bmm(out, sl[:, j])
+        return out[:, 0, : self.r_out]
 
 
 def check_given(given: object, k: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:

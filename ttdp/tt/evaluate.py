@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 
 from .._validate import check_int, check_tensor
+from ._kernels import SliceTable, chain_mv, next_index
 from .grid import Grid, OutOfRange
-from .kernels import SliceTable, next_index, select_mv
 from .tensor import TT
 
 __all__ = ["eval_indices", "eval_points", "point_slices", "DEFAULT_MAX_BATCH"]
@@ -23,23 +21,17 @@ def _chunk(tt: TT, max_batch: int) -> int:
     return max(1, min(max_batch, max(64, _VECTOR_BUDGET // max(tt.ranks))))
 
 
-# pick(k, s, e) -> (i0, w) for rows s:e of core k; w is None for an exact lookup.
-_Pick = Callable[[int, int, int], tuple[torch.Tensor, torch.Tensor | None]]
-
-
-def _contract(tt: TT, n: int, chunk: int, pick: _Pick, nxt: list) -> torch.Tensor:
+def _contract(
+    tt: TT, nxt: list, i0: torch.Tensor, w: torch.Tensor | None, chunk: int
+) -> torch.Tensor:
+    """``(N,)`` values at indices ``i0`` (interpolated to weights ``w`` where ``nxt`` is set)."""
+    n = i0.shape[0]
     out = torch.empty(n, dtype=tt.dtype, device=tt.device)
-    first = tt.cores[0][0]  # (n_1, r_1): the first core's slices are rows
     tables = [SliceTable(c, nx) for c, nx in zip(tt.cores[1:], nxt[1:], strict=True)]
+    first = tt.cores[0][0]  # (n_1, r_1): the first core's slices are rows
     for s in range(0, n, chunk):
-        e = min(n, s + chunk)
-        i0, w = pick(0, s, e)
-        v = first.index_select(0, i0)
-        if w is not None:
-            v = torch.lerp(v, first.index_select(0, nxt[0][i0]), w[:, None])
-        for k, table in enumerate(tables, start=1):
-            v = select_mv(v, table, *pick(k, s, e))
-        out[s:e] = v[:, 0]
+        ws = None if w is None else w[s : s + chunk]
+        out[s : s + chunk] = chain_mv(first, nxt[0], tables, i0[s : s + chunk], ws)[:, 0]
     return out
 
 
@@ -65,11 +57,7 @@ def eval_indices(
             raise ValueError(
                 f"argument 'indices': entries must lie in [0, n_k) for shape {tt.shape}"
             )
-
-    def pick(k: int, s: int, e: int):
-        return indices[s:e, k], None
-
-    return _contract(tt, indices.shape[0], _chunk(tt, max_batch), pick, [None] * tt.d)
+    return _contract(tt, [None] * tt.d, indices, None, _chunk(tt, max_batch))
 
 
 def point_slices(
@@ -128,8 +116,4 @@ def eval_points(
     i0, _, w = grid.locate(points, out_of_range)
     w = w.to(tt.dtype)
     nxt = [next_index(a, tt.device) for a in grid.axes]
-
-    def pick(k: int, s: int, e: int):
-        return i0[s:e, k], (None if nxt[k] is None else w[s:e, k])
-
-    return _contract(tt, points.shape[0], _chunk(tt, max_batch), pick, nxt)
+    return _contract(tt, nxt, i0, w, _chunk(tt, max_batch))

@@ -1,4 +1,4 @@
-"""Row vectors times their own core slices: the kernel shared by conditioning, beams, refinement.
+"""Row vectors times their own core slices: the internal kernel of TT evaluation and TTGO.
 
 Each of ``B`` row vectors ``v[b]`` multiplies its own (optionally interpolated) core slice
 ``core[:, i[b], :]``. Gathering ``B`` slices and calling ``bmm`` moves ``B r r'`` numbers and runs
@@ -9,7 +9,8 @@ short axes and narrow right ranks one dense GEMM ``(B, r) @ (r, n r')`` followed
 faster still: it does ``n`` times the flops, but dense GEMM runs ~10x faster per element than
 the sparse product, whose per-entry index work also dominates when ``r'`` is small.
 
-Shared by TT evaluation (:mod:`ttdp.tt.evaluate`) and TTGO (:mod:`ttdp.optim`).
+Internal (no argument checks: it runs thousands of times per solve); callers validate. Used by
+TT evaluation (:mod:`ttdp.tt.evaluate`) and TTGO (conditioning, beams, refinement).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import torch
 
 from .grid import Axis
 
-__all__ = ["SliceTable", "select_mv", "next_index"]
+__all__ = ["SliceTable", "select_mv", "next_index", "chain_mv"]
 
 # Below this many rows the gather + bmm path has less fixed overhead than building a CSR matrix.
 _SPARSE_MIN_ROWS = 32
@@ -55,7 +56,7 @@ class SliceTable:
         flat: ``(n r, r')`` view of ``perm`` (rows ``i r .. i r + r - 1`` are slice ``i``).
         nxt: ``(n,)`` long index of the interpolation partner of each slice (``i + 1``, wrapping
             on periodic axes), or ``None`` when the axis is never interpolated.
-        pair: ``(n, r, 2 r')`` slices ``i`` and ``nxt[i]`` side by side, or ``None``.
+        wide: ``(r, n r')`` core for the GEMM path, or ``None`` where the sparse path is faster.
         r, n: left rank and number of slices.
     """
 
@@ -64,14 +65,17 @@ class SliceTable:
         self.n, self.r = self.perm.shape[0], self.perm.shape[1]
         self.flat = self.perm.reshape(self.n * self.r, self.perm.shape[2])
         self.nxt = nxt
-        self.pair = None if nxt is None else torch.cat([self.perm, self.perm[nxt]], dim=2)
+        self._pair: torch.Tensor | None = None
         self._ar = torch.arange(self.r, device=core.device)
-        # (r, n r') for the GEMM path, where it is the faster one.
-        self.wide = (
-            self.perm.permute(1, 0, 2).reshape(self.r, -1)
-            if _gemm_wins(self.n, self.perm.shape[2])
-            else None
-        )
+        self.wide = core.reshape(self.r, -1) if _gemm_wins(self.n, core.shape[2]) else None
+
+    @property
+    def pair(self) -> torch.Tensor:
+        """``(n, r, 2 r')``: slices ``i`` and ``nxt[i]`` side by side (small batches only, so
+        built on first use)."""
+        if self._pair is None:
+            self._pair = torch.cat([self.perm, self.perm[self.nxt]], dim=2)
+        return self._pair
 
 
 def _csr_mm(
@@ -135,3 +139,31 @@ def select_mv(
     # (1.0-3x, measured): no concatenation, and no column swaps where periodic axes wrap.
     second = _csr_mm(b, table.nxt[i0].unsqueeze(1) * r + table._ar, v, height, table.flat)
     return torch.lerp(out, second, w.unsqueeze(1))
+
+
+def chain_mv(
+    first: torch.Tensor,
+    nxt0: torch.Tensor | None,
+    tables: list[SliceTable],
+    i0: torch.Tensor,
+    w: torch.Tensor,
+) -> torch.Tensor:
+    """Left vectors through the first ``1 + len(tables)`` cores at (interpolated) indices.
+
+    Args:
+        first: ``(n_1, r_1)`` slices of the first core (its left rank is 1).
+        nxt0: interpolation partners on the first axis (:func:`next_index`), ``None`` if discrete.
+        tables: :class:`SliceTable` of each following core; an axis whose table has no ``nxt``
+            is looked up exactly.
+        i0, w: ``(B, >= 1 + len(tables))`` long indices and float weights of the partners.
+
+    Returns:
+        ``(B, r_k)`` float, the product of the selected (interpolated) slices.
+    """
+    a0 = i0[:, 0]
+    v = first.index_select(0, a0)
+    if nxt0 is not None:
+        v = torch.lerp(v, first.index_select(0, nxt0[a0]), w[:, :1])
+    for j, table in enumerate(tables, start=1):
+        v = select_mv(v, table, i0[:, j], None if table.nxt is None else w[:, j])
+    return v
