@@ -21,10 +21,9 @@ def write_section(section: str, text: str, path: Path = RESULTS) -> None:
     if not body.startswith(section + "\n") and body != section:
         body = f"{section}\n\n{body}"
     old = path.read_text() if path.exists() else "# Benchmark results\n"
-    start = old.find(section + "\n") if old.startswith(section + "\n") else -1
-    if start < 0:
-        at = old.find("\n" + section + "\n")
-        start = -1 if at < 0 else at + 1
+    # The heading must be a whole line: "## Pushing" must not match "## Pushing: paper preset".
+    at = old.find("\n" + section + "\n")
+    start = 0 if old.startswith(section + "\n") else (at + 1 if at >= 0 else -1)
     if start < 0:
         new = old.rstrip("\n") + "\n\n" + body + "\n"
     else:
