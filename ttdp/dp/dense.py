@@ -198,11 +198,12 @@ def _build_table(problem: Problem, cfg: DenseConfig, device: torch.device):
         ai = (ai_flat.unsqueeze(1) // a_strides) % a_shape
         states = sg.values(si, dtype=cfg.dtype)
         actions = ag.values(ai, dtype=cfg.dtype)
-        reward[flat] = problem.checked_reward(states, actions) * scale
-        nxt = problem.projected(problem.checked_step(states, actions))
+        base, nxt = problem.backup_terms(states, actions, scale)
         i, w = interpolation_corners(sg, nxt)
+        # gamma lives in the weights: V(s) <- max_a base + sum_c w_c V[i_c]
+        reward[flat] = base
         idx[flat] = i
-        wts[flat] = w
+        wts[flat] = w * problem.gamma
     return reward.view(s_n, a_n), idx.view(s_n, a_n, c), wts.view(s_n, a_n, c), need
 
 
@@ -211,9 +212,11 @@ def dense_value_iteration(
 ) -> DenseSolution:
     """Value iteration over every grid state and action (the dense reference).
 
-    ``V(s) <- max_a [k R(s, a) + gamma * V(project(step(s, a)))]`` with ``V`` interpolated on
-    the state grid, ``k = 1`` or ``dt`` by ``config.reward_scaling``; with ``n_eval > 1`` each
-    greedy sweep is followed by ``n_eval - 1`` sweeps under the fixed greedy policy.
+    ``V(s) <- max_a [k R(s, a) + gamma * V(project(step(s, a)))]`` (minus ``gamma *
+    problem.outside_cost * problem.outside(step(s, a))`` beyond the domain) with ``V``
+    interpolated on the state grid, ``k = 1`` or ``dt`` by ``config.reward_scaling``; with
+    ``n_eval > 1`` each greedy sweep is followed by ``n_eval - 1`` sweeps under the fixed greedy
+    policy.
 
     Args:
         problem: the problem (its natural axis order is used; TT order plays no role).
@@ -231,7 +234,6 @@ def dense_value_iteration(
     device = torch.device(cfg.device) if cfg.device is not None else torch.device("cpu")
     reward, idx, wts, nbytes = _build_table(problem, cfg, device)
     s_n, a_n, _ = idx.shape
-    gamma = problem.gamma
     if initial is None:
         v = torch.zeros(s_n, dtype=cfg.dtype, device=device)
     else:
@@ -249,7 +251,7 @@ def dense_value_iteration(
         v_new = torch.empty_like(v)
         for s in range(0, s_n, chunk):
             e = min(s_n, s + chunk)
-            q = reward[s:e] + gamma * (v[idx[s:e]] * wts[s:e]).sum(-1)
+            q = reward[s:e] + (v[idx[s:e]] * wts[s:e]).sum(-1)
             v_new[s:e], best[s:e] = q.max(dim=1)
         residual = float((v_new - v).abs().max())
         v = v_new
@@ -260,7 +262,7 @@ def dense_value_iteration(
             r_pi = reward[rows, best]
             i_pi, w_pi = idx[rows, best], wts[rows, best]
             for _ in range(cfg.n_eval - 1):
-                v = r_pi + gamma * (v[i_pi] * w_pi).sum(-1)
+                v = r_pi + (v[i_pi] * w_pi).sum(-1)
     a_strides = _strides(problem.action_grid.shape, device)
     a_shape = torch.tensor(problem.action_grid.shape, device=device)
     ai = (best.unsqueeze(1) // a_strides) % a_shape
@@ -326,14 +328,12 @@ class DensePolicy:
         a_n = acts.shape[0]
         out = torch.empty(x.shape[0], acts.shape[1], dtype=dt, device=dev)
         chunk = max(1, self.max_batch // a_n)
-        g = self.problem.gamma
         for s in range(0, x.shape[0], chunk):
             xs = x[s : s + chunk]
             b = xs.shape[0]
             ss = xs.repeat_interleave(a_n, dim=0)
             aa = acts.repeat(b, 1)
-            nxt = self.problem.projected(self.problem.checked_step(ss, aa))
-            q = self.scale * self.problem.checked_reward(ss, aa)
-            q = q + g * interpolate_dense(vals, self.problem.state_grid, nxt)
+            base, nxt = self.problem.backup_terms(ss, aa, self.scale)
+            q = base + self.problem.gamma * interpolate_dense(vals, self.problem.state_grid, nxt)
             out[s : s + b] = acts[q.view(b, a_n).argmax(dim=1)]
         return out[0] if single else out

@@ -109,18 +109,20 @@ class _Context:
             n_states *= k
         self.cacheable = cfg.cache_policy and n_states < _MAX_CACHE_STATES
 
-    def model(self, s_tt: torch.Tensor, a_tt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Scaled rewards ``(N,)`` and projected next states ``(N, n)`` (TT order)."""
+    def model(
+        self, s_tt: torch.Tensor, a_tt: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Backup terms ``(base (N,), next (N, n))`` in TT order: the Bellman target of
+        ``(s, a)`` is ``base + gamma * V(next)`` (see :meth:`Problem.backup_terms`)."""
         p = self.problem
         s, a = p.states_from_tt(s_tt), p.actions_from_tt(a_tt)
-        r = p.checked_reward(s, a) * self.scale
-        s1 = p.projected(p.checked_step(s, a))
-        if r.dtype != s_tt.dtype or s1.dtype != s_tt.dtype:
+        base, s1 = p.backup_terms(s, a, self.scale)
+        if base.dtype != s_tt.dtype or s1.dtype != s_tt.dtype:
             raise ProblemError(
                 f"problem '{p.name}': step/reward must keep the input dtype {s_tt.dtype}, got "
-                f"{s1.dtype} / {r.dtype}"
+                f"{s1.dtype} / {base.dtype}"
             )
-        return r, p.states_to_tt(s1)
+        return base, p.states_to_tt(s1)
 
     def value_at(self, v: TT, s_tt: torch.Tensor) -> torch.Tensor:
         return eval_points(v, s_tt, out_of_range="clamp", max_batch=self.cfg.max_batch)
@@ -169,15 +171,17 @@ class _Clock:
 
 
 def _reward_fn(ctx: _Context):
+    """``A^0``: the backup with ``V = 0`` (the scaled reward, plus exit values)."""
+
     def fn(x: torch.Tensor) -> torch.Tensor:
-        r, _ = ctx.model(x[:, : ctx.n], x[:, ctx.n :])
-        return r
+        base, _ = ctx.model(x[:, : ctx.n], x[:, ctx.n :])
+        return base
 
     return fn
 
 
 def _policy_fn(ctx: _Context, a_prev: TT, seed: int, clock: _Clock):
-    """``states (N, n) TT order -> (N, m + 1 + n)``: action, scaled reward, next state."""
+    """``states (N, n) TT order -> (N, m + 1 + n)``: action, backup base, next state."""
     ttgo = dataclasses.replace(ctx.cfg.ttgo, seed=seed)
     width = ctx.m + 1 + ctx.n
     cache = RowCache(width, dtype=ctx.dtype, device=ctx.device) if ctx.cacheable else None
@@ -190,8 +194,8 @@ def _policy_fn(ctx: _Context, a_prev: TT, seed: int, clock: _Clock):
         acts = argmax(prepared[0], s_tt).actions.to(dtype=ctx.dtype, device=ctx.device)
         clock.seconds["policy"] += time.perf_counter() - t0
         clock.evals["policy"] += s_tt.shape[0]
-        r, s1 = ctx.model(s_tt, acts)
-        return torch.cat([acts, r.unsqueeze(1), s1], dim=1)
+        base, s1 = ctx.model(s_tt, acts)
+        return torch.cat([acts, base.unsqueeze(1), s1], dim=1)
 
     def rows(s_tt: torch.Tensor) -> torch.Tensor:
         if cache is None:
@@ -220,8 +224,8 @@ def _iteration(
 
         def bellman(x: torch.Tensor, v_old: TT = v_old) -> torch.Tensor:
             rows = policy_rows(x)
-            r, s1 = rows[:, ctx.m], rows[:, ctx.m + 1 :]
-            return r + ctx.gamma * ctx.value_at(v_old, s1)
+            base, s1 = rows[:, ctx.m], rows[:, ctx.m + 1 :]
+            return base + ctx.gamma * ctx.value_at(v_old, s1)
 
         fit = ctx.cross(bellman, ctx.grid_s, eps=cfg.eps_v, max_rank=cfg.max_rank_v,
                         max_sweeps=cfg.max_sweeps_v, seed=seeds[1 + j], start=v_old)
@@ -236,8 +240,8 @@ def _iteration(
 
     def advantage(x: torch.Tensor) -> torch.Tensor:
         s_tt, a_tt = x[:, : ctx.n], x[:, ctx.n :]
-        r, s1 = ctx.model(s_tt, a_tt)
-        return r + ctx.gamma * ctx.value_at(v, s1) - ctx.value_at(v, s_tt)
+        base, s1 = ctx.model(s_tt, a_tt)
+        return base + ctx.gamma * ctx.value_at(v, s1) - ctx.value_at(v, s_tt)
 
     fit_a = ctx.cross(advantage, ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
                       max_sweeps=cfg.max_sweeps_a, seed=seeds[-1], start=a_prev)

@@ -20,16 +20,45 @@ __all__ = ["Run"]
 # A sweep that cut the validation error by less than this factor counts as weak: the next one
 # starts with global pivots (error that the local searches do not see, e.g. sparse kinks).
 _WEAK = 0.5
+# Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
+_SLICE_SAMPLE = 32
+
+
+def stratified_indices(shape: tuple[int, ...], n: int, gen: torch.Generator) -> torch.Tensor:
+    """``n`` random multi-indices ``(n, d)`` long that cover every node of every axis about
+    equally often (a Latin hypercube on the grid): column ``k`` is a random permutation of the
+    nodes ``0..n_k-1`` repeated ``ceil(n / n_k)`` times. Each point is still uniform on the grid,
+    so a mean over the set estimates the mean over the grid, and each one-node slice of an axis
+    holds at least ``n // n_k`` points."""
+    dev = gen.device
+    cols = []
+    for nk in shape:
+        reps = -(-n // nk)
+        base = torch.arange(nk, device=dev).repeat(reps)
+        # random offset, so the truncated tail does not always favour the low nodes
+        base = (base + int(torch.randint(0, nk, (1,), generator=gen, device=dev))) % nk
+        cols.append(base[torch.randperm(base.numel(), generator=gen, device=dev)[:n]])
+    return torch.stack(cols, 1)
 
 
 class _Validation:
-    """Held-out points, the values of f there, and the relative error of a TT on them."""
+    """Held-out points, the values of f there, and the error of a TT on them: relative over the
+    whole set, and per one-node slice of each axis (the worst slice's RMS error relative to the
+    RMS of f over the whole set)."""
 
-    def __init__(self, idx: torch.Tensor, y: torch.Tensor, max_batch: int) -> None:
+    def __init__(
+        self, idx: torch.Tensor, y: torch.Tensor, max_batch: int, shape: tuple[int, ...]
+    ) -> None:
         self.idx, self.y = idx, y
         self.keep = torch.ones(y.shape[0], dtype=torch.bool, device=y.device)
         self.max_batch = max_batch
         self.scale = 0.0  # fallback denominator when f vanishes on the set
+        offsets = torch.tensor([0, *shape[:-1]], device=idx.device).cumsum(0)
+        self.sid = idx + offsets  # (N, d) flat slice id of each point on each axis
+        self.n_slices = int(sum(shape))
+        self.offsets = offsets
+        self.slice_error = math.inf
+        self.per_slice = torch.zeros(0, dtype=y.dtype, device=y.device)
 
     def exclude(self, x: torch.Tensor) -> None:
         """Drop points equal to multi-index ``x`` (it became a pivot, so it is not held out)."""
@@ -38,14 +67,31 @@ class _Validation:
     def predict(self, cores: list[torch.Tensor]) -> torch.Tensor:
         return eval_indices(TT(cores), self.idx, max_batch=self.max_batch)
 
-    def error(self, pred: torch.Tensor) -> float:
-        y, p = self.y[self.keep], pred[self.keep]
-        num = float(torch.linalg.vector_norm(p - y))
+    def _den(self, y: torch.Tensor) -> float:
         den = float(torch.linalg.vector_norm(y))
         if den == 0.0:
             den = math.sqrt(max(y.numel(), 1)) * self.scale
+        return den
+
+    def error(self, pred: torch.Tensor) -> float:
+        """Relative error over the set; also updates :attr:`slice_error` and :attr:`worst`."""
+        y, p = self.y[self.keep], pred[self.keep]
+        diff = p - y
+        num = float(torch.linalg.vector_norm(diff))
+        den = self._den(y)
         if den == 0.0:
-            return 0.0 if num == 0.0 else math.inf
+            self.slice_error = 0.0 if num == 0.0 else math.inf
+            return self.slice_error
+        # per slice: sqrt(mean of err^2 over its points) / sqrt(mean of f^2 over the whole set)
+        d = self.sid.shape[1]
+        sid = self.sid[self.keep].reshape(-1)
+        e2 = (diff * diff).repeat_interleave(d)
+        sums = torch.zeros(self.n_slices, dtype=e2.dtype, device=e2.device).index_add_(0, sid, e2)
+        counts = torch.bincount(sid, minlength=self.n_slices).to(e2.dtype)
+        rms_f = den / math.sqrt(max(y.numel(), 1))
+        per = (sums / counts.clamp_min(1.0)).sqrt() / rms_f
+        self.slice_error = float(per.max()) if per.numel() else 0.0
+        self.per_slice = per
         return num / den
 
 
@@ -98,6 +144,7 @@ class Run:
             fn_seconds=ev.seconds,
             history=tuple(self.history),
             warm=self.warm,
+            slice_error=self.slice_error,
         )
 
     def _measure(self) -> torch.Tensor:
@@ -129,13 +176,65 @@ class Run:
 
     def _round(self, tt: TT) -> TT:
         limit = max(self.cfg.eps, self.error)
+        factor = self.cfg.slice_factor
+        slice_limit = math.inf if factor is None else max(factor * self.cfg.eps, self.slice_error)
+        before = self.val.slice_error, self.val.per_slice
         for frac in (0.5, 0.1, 0.0):
             cand = tt_round(tt, self.cfg.eps * frac, self.cfg.max_rank)
             err = self.val.error(self.val.predict(cand.cores))
-            if err <= limit:
+            if err <= limit and self.val.slice_error <= slice_limit:
                 self.error = err
                 return cand
+        self.val.slice_error, self.val.per_slice = before
         return tt
+
+    @property
+    def slice_error(self) -> float:
+        """Worst one-node-slice RMS error on the validation set, relative to the RMS of f."""
+        return self.val.slice_error if self.val is not None else math.inf
+
+    def _effective(self) -> float:
+        """The error the stopping rule compares with ``eps``: the relative error, or the worst
+        slice's error over ``slice_factor``, whichever is larger."""
+        if self.cfg.slice_factor is None:
+            return self.error
+        return max(self.error, self.slice_error / self.cfg.slice_factor)
+
+    def _within(self, eps: float) -> bool:
+        return self._effective() <= eps
+
+    def _slice_pivots(self, tol: float) -> int:
+        """Global pivots on the slices whose validation error exceeds ``slice_factor * eps``.
+
+        For each of the worst such slices (at most ``max_block``), fresh random points on the
+        slice are evaluated, and the one with the largest residual becomes a global pivot
+        (:meth:`TCIState.add_points`), if above ``tol``. A slice that holds a small share of the
+        grid barely moves the relative error over the whole grid, so neither the local searches
+        nor the global pivots of :meth:`_global` are drawn to it.
+        """
+        cfg, val = self.cfg, self.val
+        per = val.per_slice
+        if per.numel() == 0:
+            return 0
+        bad = (per > cfg.slice_factor * cfg.eps).nonzero().squeeze(1)
+        if bad.numel() == 0:
+            return 0
+        bad = bad[per[bad].argsort(descending=True)[: cfg.max_block]]
+        axis = torch.searchsorted(val.offsets, bad, right=True) - 1
+        node = bad - val.offsets[axis]
+        m = _SLICE_SAMPLE
+        idx = self.grid.random_indices(bad.numel() * m, self.gen)
+        rows = torch.arange(idx.shape[0], device=idx.device)
+        dev = idx.device
+        idx[rows, axis.to(dev).repeat_interleave(m)] = node.to(dev).repeat_interleave(m)
+        y = self.ev(idx)
+        err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
+        err, best = err.view(bad.numel(), m).max(dim=1)
+        pick = best + torch.arange(bad.numel(), device=best.device) * m
+        pick = pick[err > tol]
+        if pick.numel() == 0:
+            return 0
+        return self.state.add_points(idx[pick], tol, cfg.max_rank)
 
     # ----- the run --------------------------------------------------------------------------
     def run(self) -> CrossResult:
@@ -150,8 +249,11 @@ class Run:
     def _setup(self) -> float | None:
         """Validation set and initial index sets. Returns the scale of f (None: f is zero)."""
         cfg, grid = self.cfg, self.grid
-        idx = grid.random_indices(cfg.n_validation, self.gen)
-        self.val = _Validation(idx, self.ev(idx), cfg.max_batch)
+        n_val = cfg.n_validation
+        if cfg.slice_factor is not None:
+            n_val = max(n_val, cfg.slice_points * max(grid.shape))
+        idx = stratified_indices(grid.shape, n_val, self.gen)
+        self.val = _Validation(idx, self.ev(idx), cfg.max_batch, grid.shape)
         y = self.val.y
         if self.start is not None and any(not bool(c.any()) for c in self.start.cores):
             self.start = None  # a zero start (e.g. a solver's V = 0) holds no pivot information
@@ -160,7 +262,9 @@ class Run:
             ps = eval_indices(start, idx, max_batch=cfg.max_batch)
             den = float(torch.linalg.vector_norm(y))
             change = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
-            if change <= cfg.eps and start.max_rank <= cfg.max_rank:
+            self.val.error(ps)  # the slice errors of the start
+            self.error = change
+            if self._within(cfg.eps) and start.max_rank <= cfg.max_rank:
                 # already within eps on the held-out points: nothing to do
                 self.warm, self.error = "unchanged", change
                 self.history.append((0, self.ev.evaluations, change, start.max_rank))
@@ -216,7 +320,7 @@ class Run:
             stop_cb = bool(self.callback(self._info(None, ranks))) if self.callback else False
             # A sweep that still found large residuals may have left sparse error that the
             # validation sample missed: then one more sweep must come back (nearly) empty.
-            if self.error <= cfg.eps and state.max_pivot <= check:
+            if self._within(cfg.eps) and state.max_pivot <= check:
                 return self._finish(StopReason.CONVERGED)
             if cfg.change_tol is not None and prev is not None and changed:
                 den = float(torch.linalg.vector_norm(pred))
@@ -231,7 +335,10 @@ class Run:
             state.max_pivot = 0.0
             added = 0
             h = self.history
-            checking = self.error <= cfg.eps  # only confirming: a light sweep
+            checking = self._within(cfg.eps)  # only confirming: a light sweep
+            if not checking and cfg.slice_factor is not None:
+                # a slice far above the rest: pivots through its worst fresh points
+                added += self._slice_pivots(tol)
             weak = not changed or (len(h) >= 3 and h[-1][2] > _WEAK * h[-2][2])
             if weak and not checking and self.sweeps > 0:
                 # the last sweep did little: look for error the local searches cannot see
@@ -248,14 +355,14 @@ class Run:
             self.sweeps += 1
             forward = not forward
             changed = added > 0
-            if added == 0 and self.error > cfg.eps:  # nothing changed: the error still holds
+            if added == 0 and not self._within(cfg.eps):  # nothing changed: the error holds
                 if all(_saturated(state, b, cfg.max_rank) for b in range(1, d)):
                     return self._finish(StopReason.MAX_RANK)
                 if tol <= floor:
                     capped = any(state.rank(b) >= cfg.max_rank for b in range(1, d))
                     return self._finish(StopReason.MAX_RANK if capped else StopReason.STALLED)
                 # every residual seen is below tol but the error is not: look closer
-                tol = max(floor, tol * min(0.25, max(0.02, cfg.eps / self.error)))
+                tol = max(floor, tol * min(0.25, max(0.02, cfg.eps / self._effective())))
 
     def _global(self, tol: float, last_cost: int) -> int:
         """Global pivots at the worst points of a fresh random sample (see ``add_points``).

@@ -15,6 +15,7 @@ back for the price of the validation set.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -33,7 +34,7 @@ __all__ = ["cross", "CrossConfig", "CrossInfo", "CrossResult", "StopReason"]
 class StopReason(Enum):
     """Why :func:`cross` stopped."""
 
-    CONVERGED = "converged"  # validation error <= eps
+    CONVERGED = "converged"  # validation error <= eps on the whole set and on every slice
     STALLED = "stalled"  # no residual above the noise floor found, or change below change_tol
     MAX_RANK = "max_rank"  # error > eps and the bonds that could still grow are at max_rank
     MAX_SWEEPS = "max_sweeps"
@@ -55,7 +56,16 @@ class CrossConfig:
         max_batch: most points per call of ``fn``.
         inputs: ``"points"``: ``fn`` gets ``(N, d)`` float grid values (discrete axes carry
             their values); ``"indices"``: ``(N, d)`` long multi-indices.
-        n_validation: size of the random validation set (evaluated once).
+        n_validation: size of the random validation set (evaluated once). The set is a Latin
+            hypercube on the grid: every node of every axis holds about equally many points.
+        slice_factor: convergence also needs the RMS error on every one-node slice of every
+            axis (one value of a discrete axis, one node of a continuous one), relative to the
+            RMS of ``f`` over the whole validation set, to be at most ``slice_factor * eps``.
+            A function that is wrong only on a slice holding a small share of the grid (the
+            contact node of a pusher's axis, a domain edge) then cannot pass as converged, and
+            pivots are sought on the failing slices. ``None``: only the global error counts.
+        slice_points: the validation set holds at least this many points per slice (it grows
+            to ``slice_points * max(grid.shape)`` if ``n_validation`` is smaller).
         max_evaluations: budget of real evaluations (validation included), or ``None``.
         change_tol: if set, also stop (``STALLED``) when the validation predictions change by
             less than this (relative) between sweeps.
@@ -79,6 +89,8 @@ class CrossConfig:
     max_batch: int = DEFAULT_MAX_BATCH
     inputs: Literal["points", "indices"] = "points"
     n_validation: int = 1000
+    slice_factor: float | None = 4.0
+    slice_points: int = 5
     max_evaluations: int | None = None
     change_tol: float | None = None
     pivot_tol: float = 1.0
@@ -96,6 +108,9 @@ class CrossConfig:
         check_int("max_block", self.max_block, minimum=1)
         check_int("max_batch", self.max_batch, minimum=1)
         check_int("n_validation", self.n_validation, minimum=1)
+        if self.slice_factor is not None:
+            check_positive("slice_factor", self.slice_factor)
+        check_int("slice_points", self.slice_points, minimum=1)
         check_int("seed", self.seed)
         check_positive("pivot_tol", self.pivot_tol)
         if self.pivot_check is not None:
@@ -137,6 +152,8 @@ class CrossInfo:
         warm: how ``start`` was used: ``None`` (no start), ``"sets"`` (its index sets and
             ranks started the run) or ``"unchanged"`` (within ``eps`` on the validation set
             already, returned as it is).
+        slice_error: worst RMS error over the one-node slices of the axes on the validation
+            set, relative to the RMS of ``f`` on the whole set (see ``CrossConfig.slice_factor``).
     """
 
     evaluations: int
@@ -150,6 +167,7 @@ class CrossInfo:
     fn_seconds: float = 0.0
     history: tuple[tuple[int, int, float, int], ...] = ()
     warm: str | None = None
+    slice_error: float = math.inf
 
 
 class CrossResult(NamedTuple):

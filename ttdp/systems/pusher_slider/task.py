@@ -12,10 +12,17 @@ from .grids import PusherSliderGrids
 from .params import PAPER, PusherSliderParams
 from .reward import reward
 
-__all__ = ["DISCOUNT", "make_problem"]
+__all__ = ["DISCOUNT", "OUTSIDE_COST", "make_problem", "outside"]
 
 DISCOUNT = 0.99
 """Per-step discount of the authors' code (spec section 6)."""
+
+OUTSIDE_COST = 40.0
+"""Value lost per metre that a step pushes the block centre beyond the domain edge (units of
+``V`` per m). The largest overshoot of one step (2.5 mm at 0.1 m/s and 0.025 s) then costs 0.1,
+the size of a poor action's advantage, and the slope is 16x the steepest slope of the value
+inside the domain (about 2.5 per m with the ``dt`` reward scaling), so leaning on the edge never
+pays; see :func:`make_problem`."""
 
 
 def _step(states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
@@ -32,12 +39,28 @@ def _project(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return project(states, params, validate=False)
 
 
+def outside(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
+    """``(N,)`` float: how far the block centre lies outside the block domain [m] (0 inside;
+    the Euclidean distance to the box). An evaluation episode ends as a failure as soon as it
+    is positive (spec section 8).
+
+    Args:
+        states: ``(N, 6)`` float ``[m, m, rad, m, m, face]`` (not projected).
+        params: model parameters (the domain bounds).
+    """
+    (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
+    dx = (x0 - states[:, 0]).clamp_min(0) + (states[:, 0] - x1).clamp_min(0)
+    dy = (y0 - states[:, 1]).clamp_min(0) + (states[:, 1] - y1).clamp_min(0)
+    return torch.sqrt(dx * dx + dy * dy)
+
+
 def make_problem(
     grids: PusherSliderGrids,
     params: PusherSliderParams = PAPER,
     *,
     gamma: float = DISCOUNT,
     state_order: tuple[int, ...] | None = None,
+    outside_cost: float | None = OUTSIDE_COST,
 ) -> Problem:
     """The pushing task as a :class:`~ttdp.dp.Problem`.
 
@@ -47,6 +70,11 @@ def make_problem(
         params: model parameters (dynamics, domain, reward configuration).
         gamma: per-step discount.
         state_order: TT order of the state axes (natural order by default).
+        outside_cost: value lost per metre that a step pushes the block centre beyond the
+            domain (:func:`outside`), on top of the value at the clamped pose; ``None``: next
+            states are only clamped. Without it the DP sees the clamped edge as a free wall
+            that the block can lean on while it turns, and policies push blocks that start
+            near the edge out of the domain.
 
     Returns:
         A validated :class:`~ttdp.dp.Problem` named ``"pusher_slider"``; value lookups are
@@ -68,4 +96,6 @@ def make_problem(
         project=partial(_project, params=params),
         params=params,
         state_order=state_order,
+        outside=partial(outside, params=params) if outside_cost is not None else None,
+        outside_cost=outside_cost if outside_cost is not None else 0.0,
     )
