@@ -13,8 +13,8 @@ import pytest
 import torch
 
 from ttdp.tt import Axis, Grid, cross, eval_indices
-from ttdp.tt.cross import StopReason
 from ttdp.tt._cross_run import stratified_indices
+from ttdp.tt.cross import StopReason
 
 GRID = Grid.of(
     *[Axis.uniform(-1.0, 1.0, 12, name=f"x{k}") for k in range(4)],

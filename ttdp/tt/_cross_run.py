@@ -336,8 +336,9 @@ class Run:
             added = 0
             h = self.history
             checking = self._within(cfg.eps)  # only confirming: a light sweep
-            if not checking and cfg.slice_factor is not None:
-                # a slice far above the rest: pivots through its worst fresh points
+            if not checking and cfg.slice_factor is not None and self.error <= cfg.eps:
+                # right on the whole but a slice is not: pivots through its worst fresh points
+                # (while the global error binds, the local searches are the cheaper remedy)
                 added += self._slice_pivots(tol)
             weak = not changed or (len(h) >= 3 and h[-1][2] > _WEAK * h[-2][2])
             if weak and not checking and self.sweeps > 0:
