@@ -171,3 +171,18 @@ def test_warns_when_a_rank_cap_keeps_the_cross_inaccurate():
     assert all("rank cap binds" in m and "max_rank_" in m for m in msgs)
     errs = [(r.cross_error_v, r.cross_error_a) for r in sol.history]
     assert any(max(e) > 10 * 1e-4 for e in errs)
+
+
+def test_skipped_value_update_does_not_read_as_convergence():
+    # With a loose eps_v the value cross finds its warm start within eps of the Bellman target
+    # and returns it unchanged, so ||V^k - V^{k-1}|| is exactly 0: delta must then be the change
+    # the cross measured, and the run must not stop as converged on a 0.
+    prob = small_pendulum()
+    cfg = SolverConfig(eps_v=0.2, eps_a=1e-2, n_v=1, delta_max=1e-9, max_iterations=6,
+                       max_rank_v=8, max_rank_a=8, max_sweeps_v=2, max_sweeps_a=2)
+    sol = solve(prob, cfg)
+    deltas = [r.delta for r in sol.history[1:]]
+    skipped = [r for r in sol.history[1:] if r.sweeps_v == 0]
+    assert skipped, "the set-up must produce a skipped value update"
+    assert all(d > 0.0 for d in deltas), deltas
+    assert sol.stop_reason is StopReason.MAX_ITERATIONS

@@ -8,7 +8,10 @@ Each iteration ``k``:
    warm-started from ``V_{j-1}``;
 3. advantage: ``A_hat(s, a) = R(s, a) + gamma V^k(f(s, a)) - V^k(s)`` by cross on the joint
    grid, then ``A^k = round(alpha A_hat + (1 - alpha) A^{k-1})``;
-4. ``delta = ||V^k - V^{k-1}|| / ||V^{k-1}||``; stop once ``delta <= delta_max`` (the paper's
+4. ``delta = ||V^k - V^{k-1}|| / ||V^{k-1}||`` (or, when the first value cross found its start
+   within eps of the target and returned it unchanged, the relative change it measured on its
+   held-out points, so that a skipped update never reads as convergence); stop once
+   ``delta <= delta_max`` (the paper's
    pseudocode writes the loop condition backwards), at ``max_iterations``, or when the
    callback returns True.
 
@@ -150,7 +153,8 @@ class _Context:
             res = cross(fn, grid, start=None, **kw)
             evals += int(res.info.evaluations)
             sweeps += int(res.info.sweeps)
-        return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error))
+        unchanged = res.info.warm == "unchanged"
+        return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error), unchanged)
 
 
 class _Fit(NamedTuple):
@@ -160,6 +164,7 @@ class _Fit(NamedTuple):
     evaluations: int
     sweeps: int
     error: float
+    unchanged: bool = False  # the start was within eps of f and came back as it was
 
 
 class _Clock:
@@ -219,6 +224,10 @@ def _iteration(
     t0 = time.perf_counter()
     v = v_prev
     err_v, sweeps_v = float("nan"), 0
+    # A value cross whose start is already within eps of the Bellman target returns the start
+    # unchanged; then ||V^k - V^{k-1}|| = 0 says nothing, and the change measured on its
+    # held-out points (its validation error) stands for delta instead.
+    skipped_change = 0.0
     for j in range(cfg.n_v):
         v_old = v
 
@@ -229,6 +238,8 @@ def _iteration(
 
         fit = ctx.cross(bellman, ctx.grid_s, eps=cfg.eps_v, max_rank=cfg.max_rank_v,
                         max_sweeps=cfg.max_sweeps_v, seed=seeds[1 + j], start=v_old)
+        if fit.unchanged and j == 0:
+            skipped_change = fit.error
         v = fit.tt
         clock.evals["value"] += fit.evaluations
         err_v = fit.error
@@ -256,6 +267,7 @@ def _iteration(
 
     nv_prev = float(norm(v_prev))
     delta = float(norm(v - v_prev)) / nv_prev if nv_prev > 0 else float("inf")
+    delta = max(delta, skipped_change)
     rec = IterationRecord(
         iteration=k,
         delta=delta,
