@@ -18,7 +18,6 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +29,6 @@ from .dp import IterationRecord, Policy, Solution, SolverConfig, solve
 from .dp.checkpoint import CheckpointError
 from .presets import PusherTrainPreset, get_train_preset
 from .sim import initial_states, rollout
-from .systems.pusher_slider import project
 
 __all__ = [
     "RunError",
@@ -156,7 +154,10 @@ def read_run(path: str | os.PathLike) -> RunInfo:
 
 
 def _policy_from_solution(solution: Solution, preset: PusherTrainPreset) -> Policy:
-    return Policy(solution, project=partial(project, params=preset.params, validate=False))
+    # the problem's projection (onto the grid's extent) and its domain constraint: the policy
+    # never pushes the block out of the domain
+    problem = preset.problem()
+    return Policy(solution, project=problem.project, admissible=problem.admissible)
 
 
 def evaluate_policy(

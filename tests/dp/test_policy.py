@@ -76,3 +76,39 @@ def test_device_follows_input():
     _, _, sol, _ = tiny_solutions("pendulum")
     s = torch.tensor([[3.0, 0.5]], dtype=torch.float64, device="cuda")
     assert Policy(sol).act(s).device.type == "cuda"
+
+
+def test_admissible_restricts_the_policy_to_the_best_allowed_action():
+    # A constraint that forbids every action node whose first coordinate is above the middle
+    # of its axis (a stand-in for "the step leaves the domain"): where TTGO's choice breaks it,
+    # the policy must return the best allowed node, as a brute-force search finds it.
+    prob, _, sol, _ = tiny_solutions("hybrid_toy")
+    ax = prob.action_grid.axes[0]
+    mid = 0.5 * (ax.lo + ax.hi)
+    calls = []
+
+    def admissible(states, actions):
+        calls.append(states.shape[0])
+        return actions[:, 0] <= mid
+
+    free, pol = Policy(sol), Policy(sol, admissible=admissible, max_batch=500)
+    g = torch.Generator().manual_seed(1)
+    lo = torch.tensor([a.lo for a in prob.state_grid.axes], dtype=torch.float64)
+    hi = torch.tensor([a.hi for a in prob.state_grid.axes], dtype=torch.float64)
+    s = lo + (hi - lo) * torch.rand(200, prob.n_state, generator=g, dtype=torch.float64)
+    got, unconstrained = pol.act(s), free.act(s)
+    assert bool((got[:, 0] <= mid).all())
+    fine = unconstrained[:, 0] <= mid
+    assert bool(fine.any()) and bool((~fine).any())  # both cases are exercised
+    torch.testing.assert_close(got[fine], unconstrained[fine])
+    acts = all_actions(prob.action_grid)
+    n, k = int((~fine).sum()), acts.shape[0]
+    q = free.advantage(s[~fine].repeat_interleave(k, 0), acts.repeat(n, 1)).view(n, k)
+    q[:, acts[:, 0] > mid] = -float("inf")
+    torch.testing.assert_close(got[~fine], acts[q.argmax(1)])
+
+
+def test_admissible_must_be_callable():
+    _, _, sol, _ = tiny_solutions("hybrid_toy")
+    with pytest.raises(TypeError, match="admissible"):
+        Policy(sol, admissible=3)

@@ -212,8 +212,7 @@ def dense_value_iteration(
 ) -> DenseSolution:
     """Value iteration over every grid state and action (the dense reference).
 
-    ``V(s) <- max_a [k R(s, a) + gamma * V(project(step(s, a)))]`` (minus ``gamma *
-    problem.outside_cost * problem.outside(step(s, a))`` beyond the domain) with ``V``
+    ``V(s) <- max_a [k R(s, a) + gamma * V(project(step(s, a)))]`` with ``V``
     interpolated on the state grid, ``k = 1`` or ``dt`` by ``config.reward_scaling``; with
     ``n_eval > 1`` each greedy sweep is followed by ``n_eval - 1`` sweeps under the fixed greedy
     policy.

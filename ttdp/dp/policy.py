@@ -1,14 +1,17 @@
 """Policy: the feedback law ``pi(s) = argmax_a A(s, a)`` of a solution, by TTGO on the
-advantage TT (states interpolated between grid nodes, actions on the action grid)."""
+advantage TT (states interpolated between grid nodes, actions on the action grid), optionally
+restricted to admissible actions (those whose step stays in the domain)."""
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Callable
 from typing import Any
 
 import torch
 
-from .._validate import check_tensor
+from .._validate import check_int, check_tensor
 from ..optim import Prepared, argmax, prepare
 from ..tt.tensor import TT
 from .problem import ProjectFn
@@ -17,6 +20,7 @@ from .solution import Solution
 __all__ = ["Policy"]
 
 PathLike = str | os.PathLike
+AdmissibleFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class Policy:
@@ -28,10 +32,22 @@ class Policy:
         project: optional ``project(states (N, n)) -> (N, n)`` (natural order) applied before
             the lookup; without it, states outside the grid are clamped and angles wrapped by
             the interpolation itself.
+        admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool`` (natural
+            order, unprojected states), e.g. :meth:`Problem.admissible` (the step stays in the
+            domain). Where TTGO's action is not admissible, the action is the best admissible
+            node of the action grid by exact enumeration of ``A`` (the TTGO action stays if no
+            node is admissible). Only those states pay for it.
+        max_batch: most (state, action) pairs of one enumeration call (memory bound).
     """
 
     def __init__(
-        self, solution: Solution, *, ttgo: Any = None, project: ProjectFn | None = None
+        self,
+        solution: Solution,
+        *,
+        ttgo: Any = None,
+        project: ProjectFn | None = None,
+        admissible: AdmissibleFn | None = None,
+        max_batch: int = 2**16,
     ) -> None:
         if not isinstance(solution, Solution):
             got = type(solution).__name__
@@ -39,6 +55,10 @@ class Policy:
         self.solution = solution
         self.ttgo = ttgo if ttgo is not None else solution.config.ttgo
         self.project = project
+        if admissible is not None and not callable(admissible):
+            raise TypeError("argument 'admissible': expected a callable or None")
+        self.admissible = admissible
+        self.max_batch = check_int("max_batch", max_batch, minimum=1)
         self.state_order = list(solution.state_order)
         inv = [0] * len(solution.action_order)
         for j, i in enumerate(solution.action_order):
@@ -46,13 +66,19 @@ class Policy:
         self._action_inv = inv
         self._copies: dict[tuple[str, torch.dtype], TT] = {}
         self._prepared: dict[tuple[str, torch.dtype], Prepared] = {}
+        self._all_actions: dict[tuple[str, torch.dtype], torch.Tensor] = {}
 
     @classmethod
     def load(
-        cls, path: PathLike, *, ttgo: Any = None, project: ProjectFn | None = None
+        cls,
+        path: PathLike,
+        *,
+        ttgo: Any = None,
+        project: ProjectFn | None = None,
+        admissible: AdmissibleFn | None = None,
     ) -> Policy:
         """A policy from a solution (or checkpoint) file; see :meth:`Solution.load`."""
-        return cls(Solution.load(path), ttgo=ttgo, project=project)
+        return cls(Solution.load(path), ttgo=ttgo, project=project, admissible=admissible)
 
     @property
     def n_state(self) -> int:
@@ -91,11 +117,50 @@ class Policy:
         single = isinstance(states, torch.Tensor) and states.ndim == 1
         x = states.unsqueeze(0) if single else states
         check_tensor("states", x, (None, self.n_state), floating=True, finite=True)
+        raw = x
         if self.project is not None:
             x = self.project(x)
         res = argmax(self._prepare(x.device, x.dtype), x[:, self.state_order])
         acts = res.actions.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
+        if self.admissible is not None:
+            acts = self._enforce(raw, x, acts)
         return acts[0] if single else acts
+
+    def _actions_grid(self, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+        """Every node of the action grid, ``(M, m)`` natural order."""
+        key = (str(device), dtype)
+        all_a = self._all_actions.get(key)
+        if all_a is None:
+            axes = self.solution.A.grid.axes[self.n_state :]
+            idx = torch.cartesian_prod(*[torch.arange(ax.n) for ax in axes]).reshape(-1, len(axes))
+            vals = torch.stack(
+                [ax.values(idx[:, j], dtype=dtype) for j, ax in enumerate(axes)], 1
+            )
+            all_a = vals[:, self._action_inv].to(device)
+            self._all_actions[key] = all_a
+        return all_a
+
+    def _enforce(self, raw: torch.Tensor, x: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """Replace inadmissible actions by the best admissible action node (exact search)."""
+        ok = self.admissible(raw, acts)
+        if bool(ok.all()):
+            return acts
+        acts = acts.clone()
+        bad = (~ok).nonzero().squeeze(1)
+        all_a = self._actions_grid(x.device, x.dtype)
+        m_all = all_a.shape[0]
+        per = max(1, self.max_batch // m_all)
+        for start in range(0, bad.numel(), per):
+            rows = bad[start : start + per]
+            k = rows.numel()
+            aa = all_a.repeat(k, 1)
+            adm = self.admissible(raw[rows].repeat_interleave(m_all, 0), aa).view(k, m_all)
+            val = self.advantage(x[rows].repeat_interleave(m_all, 0), aa).view(k, m_all)
+            val = val.masked_fill(~adm, -math.inf)
+            best = val.argmax(dim=1)
+            has = adm.any(dim=1)
+            acts[rows[has]] = all_a[best[has]]
+        return acts
 
     __call__ = act
 

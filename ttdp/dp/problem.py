@@ -29,7 +29,7 @@ __all__ = [
     "StepFn",
     "RewardFn",
     "ProjectFn",
-    "OutsideFn",
+    "ExitFn",
     "check_rewards",
     "check_next_states",
 ]
@@ -37,7 +37,7 @@ __all__ = [
 StepFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 ProjectFn = Callable[[torch.Tensor], torch.Tensor]
-OutsideFn = Callable[[torch.Tensor], torch.Tensor]
+ExitFn = Callable[[torch.Tensor], torch.Tensor]
 
 _N_PROBE = 32
 
@@ -167,15 +167,13 @@ class Problem:
             ``state_order[j]`` (default: natural order). Action axes always follow the states in
             the advantage TT (TTGO conditions on the leading state axes).
         action_order: TT order of the action axes, likewise.
-        outside: optional ``outside(next_states (N, n)) -> (N,)`` float ``>= 0``: how far each
-            next state lies outside the modelled domain, *before* projection (0 inside; e.g. the
-            distance in metres). Value lookups still clamp, but the backup subtracts
-            ``outside_cost * outside(next)``: beyond the edge the value keeps falling steeply
-            instead of staying flat, so the DP never treats the clamped edge as a free wall to
-            lean on. The drop is continuous in the next state (a ramp, not a jump), which keeps
-            the advantage's TT rank low.
-        outside_cost: value lost per unit of ``outside`` (units of ``V``, the backed-up scaled
-            reward, per unit of distance), ``>= 0``; used only with ``outside``.
+        exits: optional ``exits(next_states (N, n)) -> (N,) bool``, on next states *before*
+            projection: True where the system has left the domain it must stay in (an
+            evaluation episode ends there as a failure). It does not enter the backup (values
+            are looked up at the projected state); it makes such actions inadmissible for the
+            policy (:meth:`admissible`, used by :class:`~ttdp.dp.Policy`). A grid cannot
+            resolve a constraint that one step can cross (a few millimetres against centimetre
+            nodes), so it is enforced where the decision is made: per state, at run time.
         validate: run the probe check at construction (default true).
     """
 
@@ -190,8 +188,7 @@ class Problem:
     params: object = None
     state_order: tuple[int, ...] | None = None
     action_order: tuple[int, ...] | None = None
-    outside: OutsideFn | None = None
-    outside_cost: float = 0.0
+    exits: ExitFn | None = None
     validate: bool = field(default=True, repr=False)
 
     def __post_init__(self) -> None:
@@ -206,17 +203,8 @@ class Problem:
                 raise ProblemError(f"argument '{what}': expected a callable")
         if self.project is not None and not callable(self.project):
             raise ProblemError("argument 'project': expected a callable or None")
-        if self.outside is not None and not callable(self.outside):
-            raise ProblemError("argument 'outside': expected a callable or None")
-        bad_pen = (f"argument 'outside_cost': expected a finite number >= 0, got "
-                   f"{self.outside_cost!r}")
-        try:
-            pen = float(self.outside_cost)
-        except (TypeError, ValueError):
-            raise ProblemError(bad_pen) from None
-        if not (math.isfinite(pen) and pen >= 0):
-            raise ProblemError(bad_pen)
-        object.__setattr__(self, "outside_cost", pen)
+        if self.exits is not None and not callable(self.exits):
+            raise ProblemError("argument 'exits': expected a callable or None")
         bad_gamma = f"argument 'gamma': expected a number in (0, 1), got {self.gamma!r}"
         try:
             g = float(self.gamma)
@@ -293,7 +281,7 @@ class Problem:
             self.dt, self.project, self.params,
             tuple(state_order) if state_order is not None else self.state_order,
             tuple(action_order) if action_order is not None else self.action_order,
-            self.outside, self.outside_cost, validate=False,
+            self.exits, validate=False,
         )
 
     # ----- checked calls ------------------------------------------------------------------
@@ -327,28 +315,27 @@ class Problem:
             scale: reward multiplier (1 or ``dt``, the solver's reward scaling).
 
         Returns:
-            ``base`` ``(N,)``: ``scale R(s, a) - gamma * outside_cost * outside(step(s, a))``;
-            ``next`` ``(N, n)``: the projected next states (where ``V`` is looked up).
+            ``base`` ``(N,)``: ``scale R(s, a)``; ``next`` ``(N, n)``: the projected next states
+            (where ``V`` is looked up).
         """
         r = self.checked_reward(states, actions) * scale
-        s1 = self.checked_step(states, actions)
-        if self.outside is not None and self.outside_cost > 0:
-            out = self.outside(s1)
-            if (not isinstance(out, torch.Tensor) or out.dtype != r.dtype
-                    or tuple(out.shape) != (s1.shape[0],)):
-                got = (f"{out.dtype} {tuple(out.shape)}" if isinstance(out, torch.Tensor)
-                       else type(out).__name__)
-                raise ProblemError(
-                    f"problem '{self.name}': outside must return a ({s1.shape[0]},) {r.dtype} "
-                    f"tensor, got {got}"
-                )
-            if not bool(torch.isfinite(out).all() and (out >= 0).all()):
-                raise NonFiniteError(
-                    f"problem '{self.name}': outside must be finite and >= 0, got "
-                    f"{out[~(torch.isfinite(out) & (out >= 0))][0].item()}"
-                )
-            r = r - (self.gamma * self.outside_cost) * out
-        return r, self.projected(s1)
+        return r, self.projected(self.checked_step(states, actions))
+
+    def admissible(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` bool: the step from ``states`` with ``actions`` stays in the domain (all True
+        without ``exits``). Natural order, ``(N, n)`` and ``(N, m)`` float."""
+        if self.exits is None:
+            return torch.ones(states.shape[0], dtype=torch.bool, device=states.device)
+        out = self.exits(self.checked_step(states, actions))
+        if (not isinstance(out, torch.Tensor) or out.dtype != torch.bool
+                or tuple(out.shape) != (states.shape[0],)):
+            got = (f"{out.dtype} {tuple(out.shape)}" if isinstance(out, torch.Tensor)
+                   else type(out).__name__)
+            raise ProblemError(
+                f"problem '{self.name}': exits must return a ({states.shape[0]},) bool tensor, "
+                f"got {got}"
+            )
+        return ~out
 
     # ----- identity -----------------------------------------------------------------------
     def identity(self) -> dict:
@@ -362,7 +349,7 @@ class Problem:
             "params": repr(self.params),
             "state_order": list(self.state_order),
             "action_order": list(self.action_order),
-            **({"outside_cost": self.outside_cost} if self.outside is not None else {}),
+            **({"exits": True} if self.exits is not None else {}),
         }
 
     @property

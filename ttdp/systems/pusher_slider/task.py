@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
 
 import torch
@@ -12,18 +13,10 @@ from .grids import PusherSliderGrids
 from .params import PAPER, PusherSliderParams
 from .reward import reward
 
-__all__ = ["DISCOUNT", "OUTSIDE_COST", "make_problem", "outside"]
+__all__ = ["DISCOUNT", "make_problem", "exits"]
 
 DISCOUNT = 0.99
 """Per-step discount of the authors' code (spec section 6)."""
-
-OUTSIDE_COST = 40.0
-"""Value lost per metre that a step pushes the block centre beyond the domain edge (units of
-``V`` per m). The largest overshoot of one step (2.5 mm at 0.1 m/s and 0.025 s) then costs 0.1,
-the size of a poor action's advantage, and the slope is 16x the steepest slope of the value
-inside the domain (about 2.5 per m with the ``dt`` reward scaling), so leaning on the edge never
-pays; see :func:`make_problem`."""
-
 
 def _step(states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return step(states, actions, params, validate=False)
@@ -39,19 +32,23 @@ def _project(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return project(states, params, validate=False)
 
 
-def outside(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
-    """``(N,)`` float: how far the block centre lies outside the block domain [m] (0 inside;
-    the Euclidean distance to the box). An evaluation episode ends as a failure as soon as it
-    is positive (spec section 8).
+def _grid_params(grids: PusherSliderGrids, params: PusherSliderParams) -> PusherSliderParams:
+    """``params`` with the block domain widened to the extent of the grid (its margin)."""
+    sx, sy = grids.state.axes[0], grids.state.axes[1]
+    return replace(params, s_x_bounds=(sx.lo, sx.hi), s_y_bounds=(sy.lo, sy.hi))
+
+
+def exits(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
+    """``(N,)`` bool: the block centre is outside the closed block domain of ``params`` (an
+    evaluation episode ends there as a failure, spec section 8).
 
     Args:
         states: ``(N, 6)`` float ``[m, m, rad, m, m, face]`` (not projected).
         params: model parameters (the domain bounds).
     """
     (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
-    dx = (x0 - states[:, 0]).clamp_min(0) + (states[:, 0] - x1).clamp_min(0)
-    dy = (y0 - states[:, 1]).clamp_min(0) + (states[:, 1] - y1).clamp_min(0)
-    return torch.sqrt(dx * dx + dy * dy)
+    sx, sy = states[:, 0], states[:, 1]
+    return (sx < x0) | (sx > x1) | (sy < y0) | (sy > y1)
 
 
 def make_problem(
@@ -60,7 +57,6 @@ def make_problem(
     *,
     gamma: float = DISCOUNT,
     state_order: tuple[int, ...] | None = None,
-    outside_cost: float | None = OUTSIDE_COST,
 ) -> Problem:
     """The pushing task as a :class:`~ttdp.dp.Problem`.
 
@@ -70,15 +66,13 @@ def make_problem(
         params: model parameters (dynamics, domain, reward configuration).
         gamma: per-step discount.
         state_order: TT order of the state axes (natural order by default).
-        outside_cost: value lost per metre that a step pushes the block centre beyond the
-            domain (:func:`outside`), on top of the value at the clamped pose; ``None``: next
-            states are only clamped. Without it the DP sees the clamped edge as a free wall
-            that the block can lean on while it turns, and policies push blocks that start
-            near the edge out of the domain.
 
     Returns:
         A validated :class:`~ttdp.dp.Problem` named ``"pusher_slider"``; value lookups are
-        preceded by the spec's projection (clamp the block into the domain, wrap the angle).
+        preceded by the spec's projection (clamp the block into the extent of the grid, wrap
+        the angle). Its ``exits`` marks steps that leave the block domain of ``params``; the
+        policy never takes them (:meth:`~ttdp.dp.Problem.admissible`). A grid with a
+        ``block_margin`` lets the DP see past the domain edge instead of a clamped wall.
     """
     if not isinstance(grids, PusherSliderGrids):
         raise TypeError(f"argument 'grids': expected PusherSliderGrids, got {type(grids).__name__}")
@@ -93,9 +87,8 @@ def make_problem(
         reward=partial(_reward, params=params),
         gamma=gamma,
         dt=params.dt,
-        project=partial(_project, params=params),
+        project=partial(_project, params=_grid_params(grids, params)),
         params=params,
         state_order=state_order,
-        outside=partial(outside, params=params) if outside_cost is not None else None,
-        outside_cost=outside_cost if outside_cost is not None else 0.0,
+        exits=partial(exits, params=params),
     )
