@@ -13,7 +13,7 @@ import secrets
 from collections.abc import Callable
 from typing import IO, Any
 
-__all__ = ["atomic_save", "atomic_write_text"]
+__all__ = ["atomic_save", "atomic_write_text", "atomic_write_bytes"]
 
 PathLike = str | os.PathLike
 
@@ -81,4 +81,11 @@ def atomic_write_text(text: str, path: PathLike, *, encoding: str = "utf-8") -> 
     if not isinstance(text, str):
         raise TypeError(f"argument 'text': expected a str, got {type(text).__name__}")
     data = text.encode(encoding)
+    _atomic_write(path, lambda f: f.write(data))
+
+
+def atomic_write_bytes(data: bytes, path: PathLike) -> None:
+    """Write ``data`` to ``path`` atomically (same guarantees as :func:`atomic_save`)."""
+    if not isinstance(data, (bytes, bytearray)):
+        raise TypeError(f"argument 'data': expected bytes, got {type(data).__name__}")
     _atomic_write(path, lambda f: f.write(data))

@@ -1,0 +1,299 @@
+"""PolicyRuntime: the lean deployable policy ``pi(s) = argmax_a A(s, a)`` over the action grid.
+
+Everything that does not depend on the state is computed once, on load: the action-side cores
+of the advantage TT are contracted over the whole action grid into one ``(r_s, P)`` matrix
+``M`` (``r_s`` the TT rank between the last state axis and the first action axis, ``P`` the
+number of action-grid combinations), next to a ``(P, m)`` table of the actions' values. A call
+interpolates the state-side cores at the state (multilinear on continuous axes, periodic wrap,
+exact on discrete axes, as :func:`ttdp.tt.eval_points`) into a row vector ``v``, then takes the
+argmax of ``v @ M``: an exact enumeration of every action on the grid, the same answer as
+:class:`ttdp.dp.Policy` with the brute-force :data:`ttdp.optim.EXACT` setting.
+
+Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. Its cost is ``r_s P``
+multiply-adds per state (500,000 on the paper's 50 x 50 x 4 action grid at rank 50), one dense
+product that needs no search, where TTGO's beam search costs more Python-level operations than
+that whole product (see ``benchmarks/bench_policy.py``). Larger action grids fall back to TTGO
+(:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+
+from .._validate import check_tensor
+from ..tt._kernels import SliceTable, chain_mv, next_index
+from ..tt.grid import Grid
+from ._single import AxisLookup, SinglePath, finite_floats
+from .projection import Projection, check_projection, project_batch, project_values
+
+__all__ = ["PolicyRuntime", "EXACT_LIMIT"]
+
+#: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
+EXACT_LIMIT = 2**24
+# Elements of the (B, P) score block per batch chunk: stays in cache, bounds memory.
+_SCORE_BUDGET = 2**18
+_METHODS = ("auto", "exact", "ttgo")
+
+PathLike = str | os.PathLike
+
+
+def _is_perm(order: Any, n: int) -> bool:
+    return isinstance(order, (list, tuple)) and sorted(order) == list(range(n))
+
+
+class _Tables:
+    """Batch-path tables for one device and dtype."""
+
+    def __init__(self, rt: PolicyRuntime, device: torch.device, dtype: torch.dtype) -> None:
+        ns = rt.n_state
+        cores = [c.to(device=device, dtype=dtype) for c in rt.cores[:ns]]
+        axes = rt.state_grid_tt.axes
+        self.first = cores[0][0]
+        self.nxt0 = next_index(axes[0], device)
+        self.tables = [SliceTable(c, next_index(a, device))
+                       for c, a in zip(cores[1:], axes[1:], strict=True)]
+        self.matrix = rt.action_matrix.to(device=device, dtype=dtype)
+        self.table = rt.action_table.to(device=device, dtype=dtype)
+        self.chunk = max(1, min(2**14, _SCORE_BUDGET // self.matrix.shape[1]))
+
+
+class PolicyRuntime:
+    """A deployable TT policy (build with :meth:`load`, :meth:`from_solution` or
+    :meth:`from_policy_file`).
+
+    Args:
+        cores: advantage TT cores in TT order (state axes first, then action axes), float.
+        state_grid, action_grid: grids in natural order.
+        state_order, action_order: TT variable order (TT axis ``j`` is natural axis
+            ``order[j]``), as :class:`ttdp.dp.Solution` records them.
+        projection: per natural state axis clamp / wrap / none (see
+            :mod:`ttdp.runtime.projection`), applied before the lookup.
+        meta: description carried along (from the policy file).
+        method: ``"auto"`` (exact when ``r_s * P <= EXACT_LIMIT``), ``"exact"`` or ``"ttgo"``.
+        ttgo: TTGO settings for the ``"ttgo"`` method (default :data:`ttdp.optim.POLICY`).
+    """
+
+    def __init__(self, cores: list[torch.Tensor], state_grid: Grid, action_grid: Grid,
+                 state_order: tuple[int, ...], action_order: tuple[int, ...], *,
+                 projection: Any = None, meta: dict | None = None, method: str = "auto",
+                 ttgo: Any = None) -> None:
+        ns, na = state_grid.d, action_grid.d
+        if not _is_perm(list(state_order), ns) or not _is_perm(list(action_order), na):
+            raise ValueError(f"argument 'state_order'/'action_order': expected permutations of "
+                             f"range({ns}) and range({na}), got {state_order}, {action_order}")
+        if method not in _METHODS:
+            raise ValueError(f"argument 'method': expected one of {_METHODS}, got {method!r}")
+        self.state_grid, self.action_grid = state_grid, action_grid
+        self.state_order, self.action_order = tuple(state_order), tuple(action_order)
+        self.state_grid_tt = Grid(tuple(state_grid.axes[i] for i in self.state_order))
+        self.action_grid_tt = Grid(tuple(action_grid.axes[i] for i in self.action_order))
+        shape = self.state_grid_tt.shape + self.action_grid_tt.shape
+        got = tuple(int(c.shape[1]) for c in cores)
+        if got != shape:
+            raise ValueError(f"argument 'cores': TT shape {got} does not match the grids "
+                             f"{shape} (TT order)")
+        for k, c in enumerate(cores):
+            if not bool(torch.isfinite(c).all()):
+                raise ValueError(f"argument 'cores': core {k} holds NaN or inf")
+        from ..tt.tensor import TT
+
+        TT(list(cores))  # validates ranks and dtype consistency
+        self.cores = [c.detach().to("cpu") for c in cores]
+        self.projection: Projection = check_projection(projection, ns)
+        self.meta = dict(meta or {})
+        inv = [0] * na
+        for j, i in enumerate(self.action_order):
+            inv[i] = j
+        self._action_inv = inv
+        self.rank = int(self.cores[ns].shape[0])
+        self.n_actions = int(np.prod(self.action_grid_tt.shape))
+        if method == "auto":
+            method = "exact" if self.rank * self.n_actions <= EXACT_LIMIT else "ttgo"
+        self.method = method
+        self._ttgo_config, self._ttgo = ttgo, {}
+        if method == "exact":
+            self.action_matrix = self._contract_actions()
+            self.action_table = self._table()
+        self._batch: dict[tuple[str, torch.dtype], _Tables] = {}
+        self._single: dict[torch.dtype, SinglePath] = {}
+        self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
+
+    # ----- construction -------------------------------------------------------------------
+    @classmethod
+    def load(cls, path: PathLike, *, method: str = "auto") -> PolicyRuntime:
+        """Read a ``.ttdp`` policy file (see :mod:`ttdp.runtime.fileformat`).
+
+        Raises:
+            PolicyFileError: (one line) missing, corrupt or foreign file.
+        """
+        from .export import runtime_from_file
+
+        return runtime_from_file(path, method=method)
+
+    @classmethod
+    def from_solution(cls, solution: Any, *, projection: Any = None,
+                      method: str = "auto") -> PolicyRuntime:
+        """The runtime of a :class:`ttdp.dp.Solution` in memory (no file round trip)."""
+        return cls(list(solution.A.cores), solution.state_grid, solution.action_grid,
+                   solution.state_order, solution.action_order, projection=projection,
+                   method=method, ttgo=solution.config.ttgo)
+
+    def _contract_actions(self) -> torch.Tensor:
+        ns = self.n_state
+        x = self.cores[ns].to(torch.float64)
+        r = x.shape[0]
+        x = x.reshape(-1, x.shape[2])
+        for c in self.cores[ns + 1 :]:
+            c = c.to(torch.float64)
+            x = (x @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
+        return x.reshape(r, -1)  # (r_s, P), P raveled over the action axes in TT order
+
+    def _table(self) -> torch.Tensor:
+        sizes = self.action_grid_tt.shape
+        flat = torch.arange(self.n_actions)
+        cols = []
+        for j in reversed(range(len(sizes))):
+            cols.append(flat % sizes[j])
+            flat = flat // sizes[j]
+        idx = torch.stack(cols[::-1], 1)
+        vals = self.action_grid_tt.values(idx, dtype=torch.float64)  # (P, m), TT order
+        return vals[:, self._action_inv].contiguous()
+
+    # ----- properties ---------------------------------------------------------------------
+    @property
+    def n_state(self) -> int:
+        return self.state_grid.d
+
+    @property
+    def n_action(self) -> int:
+        return self.action_grid.d
+
+    def describe(self) -> dict[str, Any]:
+        """Method, sizes and ranks (for reports)."""
+        return {"method": self.method, "state_grid": list(self.state_grid.shape),
+                "action_grid": list(self.action_grid.shape), "action_combinations":
+                self.n_actions, "rank_at_split": self.rank,
+                "ranks": [1] + [int(c.shape[2]) for c in self.cores]}
+
+    # ----- acting -------------------------------------------------------------------------
+    def _single_path(self, dtype: torch.dtype) -> SinglePath:
+        sp = self._single.get(dtype)
+        if sp is None:
+            npd = np.float32 if dtype == torch.float32 else np.float64
+            cores = [c.numpy().astype(npd) for c in self.cores[: self.n_state]]
+            sp = SinglePath(cores, self._lookups, self.action_matrix.numpy().astype(npd),
+                            self.action_table.numpy().astype(npd))
+            self._single[dtype] = sp
+        return sp
+
+    def act_one(self, state: Any, dtype: torch.dtype = torch.float64) -> np.ndarray:
+        """One action for one state, through the scalar path (no torch dispatch).
+
+        Args:
+            state: ``n`` numbers in natural order (sequence, NumPy array or 1-D tensor).
+            dtype: arithmetic dtype of the contraction (``torch.float64`` or ``float32``).
+
+        Returns:
+            ``(m,)`` NumPy array of the action in natural order (a fresh copy).
+        """
+        if self.method != "exact":
+            t = torch.as_tensor(finite_floats(state, self.n_state), dtype=dtype)
+            return self.act_batch(t.unsqueeze(0))[0].numpy()
+        x = project_values(self.projection, finite_floats(state, self.n_state))
+        sp = self._single_path(dtype)
+        p = sp.best([x[i] for i in self.state_order])
+        return sp.table[p].copy()
+
+    def act_batch(self, states: torch.Tensor) -> torch.Tensor:
+        """Actions for a batch of states.
+
+        Args:
+            states: ``(N, n)`` float tensor, natural order, finite.
+
+        Returns:
+            ``(N, m)`` actions in natural order, dtype and device of ``states``.
+        """
+        check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        x = project_batch(self.projection, states)[:, list(self.state_order)]
+        if self.method == "ttgo":
+            return self._act_ttgo(x)
+        tab = self._tables(x.device, x.dtype)
+        n = x.shape[0]
+        idx = torch.empty(n, dtype=torch.long, device=x.device)
+        grid = self.state_grid_tt
+        for s in range(0, n, tab.chunk):
+            xs = x[s : s + tab.chunk]
+            i0, _, w = grid.locate(xs, "clamp")
+            v = chain_mv(tab.first, tab.nxt0, tab.tables, i0, w)
+            idx[s : s + tab.chunk] = (v @ tab.matrix).argmax(1)
+        return tab.table[idx]
+
+    def act(self, states: Any) -> Any:
+        """Actions for one state or a batch.
+
+        Args:
+            states: ``(n,)`` (one state: the scalar path) or ``(N, n)`` (the batch path), as a
+                torch tensor, a NumPy array or a sequence; natural order.
+
+        Returns:
+            ``(m,)`` or ``(N, m)`` actions in natural order: a tensor (dtype and device of
+            ``states``) for tensor input, else a NumPy array.
+        """
+        if isinstance(states, torch.Tensor):
+            if states.ndim == 1 and states.device.type == "cpu" and self.method == "exact":
+                check_tensor("states", states, (self.n_state,), floating=True)
+                out = torch.from_numpy(self.act_one(states.tolist(), states.dtype))
+                return out if out.dtype == states.dtype else out.to(states.dtype)
+            if states.ndim == 1:
+                return self.act_batch(states.unsqueeze(0))[0]
+            return self.act_batch(states)
+        arr = np.asarray(states)
+        if arr.dtype != np.float32:
+            arr = arr.astype(np.float64)
+        dtype = torch.float32 if arr.dtype == np.float32 else torch.float64
+        if arr.ndim == 1:
+            return self.act_one(arr.tolist(), dtype)
+        return self.act_batch(torch.from_numpy(np.ascontiguousarray(arr))).numpy()
+
+    __call__ = act
+
+    def scores(self, states: torch.Tensor) -> torch.Tensor:
+        """``A(s, a)`` for every action of :attr:`action_table`: ``(N, n) -> (N, P)`` (exact
+        method only; dtype and device of ``states``)."""
+        check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        x = project_batch(self.projection, states)[:, list(self.state_order)]
+        tab = self._tables(x.device, x.dtype)
+        i0, _, w = self.state_grid_tt.locate(x, "clamp")
+        return chain_mv(tab.first, tab.nxt0, tab.tables, i0, w) @ tab.matrix
+
+    def _tables(self, device: torch.device, dtype: torch.dtype) -> _Tables:
+        if self.method != "exact":
+            raise ValueError(f"this runtime uses method {self.method!r}; scores need 'exact'")
+        key = (str(device), dtype)
+        t = self._batch.get(key)
+        if t is None:
+            t = _Tables(self, device, dtype)
+            self._batch[key] = t
+        return t
+
+    def _act_ttgo(self, x: torch.Tensor) -> torch.Tensor:
+        from ..optim import argmax, prepare
+        from ..tt.tensor import TT
+
+        key = (str(x.device), x.dtype)
+        prep = self._ttgo.get(key)
+        if prep is None:
+            grid = self.state_grid_tt + self.action_grid_tt
+            tt = TT([c.to(device=x.device, dtype=x.dtype) for c in self.cores], grid)
+            prep = prepare(tt, self.n_state, self._ttgo_config)
+            self._ttgo[key] = prep
+        acts = argmax(prep, x).actions.to(device=x.device, dtype=x.dtype)
+        return acts[:, self._action_inv]
+
+    def __repr__(self) -> str:
+        return (f"PolicyRuntime(method={self.method!r}, state_grid={self.state_grid.shape}, "
+                f"action_grid={self.action_grid.shape}, rank_at_split={self.rank})")
