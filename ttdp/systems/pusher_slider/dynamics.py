@@ -33,6 +33,7 @@ __all__ = [
     "step",
     "step_with_mode",
     "project",
+    "projection_spec",
     "wrap_angle",
     "pusher_world_position",
     "face_rotation",
@@ -375,6 +376,25 @@ def project(
         ],
         dim=1,
     )
+
+
+def projection_spec(params: PusherSliderParams) -> list[dict]:
+    """:func:`project` as data, one entry per state axis (the format of
+    :mod:`ttdp.runtime.projection`), so a deployed policy file can apply it without code.
+
+    Returns:
+        Six dicts ``{"op": "clamp" | "wrap" | "none", ...}`` in state order.
+    """
+    theta = ({"op": "wrap", "lo": -math.pi, "period": 2.0 * math.pi} if params.wrap_angle
+             else {"op": "clamp", "lo": -math.pi, "hi": math.pi})
+    return [
+        {"op": "clamp", "lo": params.s_x_bounds[0], "hi": params.s_x_bounds[1]},
+        {"op": "clamp", "lo": params.s_y_bounds[0], "hi": params.s_y_bounds[1]},
+        theta,
+        {"op": "clamp", "lo": params.p_x_min, "hi": params.x_touch},
+        {"op": "clamp", "lo": -params.half_side, "hi": params.half_side},
+        {"op": "none"},
+    ]
 
 
 def disturb(
