@@ -93,6 +93,16 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, metavar="DIR")
     x.add_argument("--episodes", type=_positive_int, default=1000)
 
+    o = sub.add_parser("export", help="write a run's policy as a deployable file (.ttdp or ONNX)")
+    o.add_argument("run", metavar="RUN_DIR")
+    o.add_argument("--out", required=True, metavar="FILE", help="target file")
+    o.add_argument("--format", dest="fmt", choices=["ttdp", "onnx"], default="ttdp",
+                   help="ttdp: safetensors + JSON policy file for ttdp.runtime (default); "
+                        "onnx: an ONNX model for onnxruntime (needs the 'onnx' extra)")
+    o.add_argument("--dtype", choices=DTYPES, default=None,
+                   help="stored dtype (default: as trained for ttdp, float32 for onnx)")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+
     b = sub.add_parser("bench", help="time per iteration, policy latency and memory of a run")
     b.add_argument("run", metavar="RUN_DIR", nargs="?", default=None,
                    help="a trained run (default: train the tiny preset in a temporary dir)")
@@ -181,9 +191,10 @@ def _metrics_dict(res) -> dict:
 
 
 def _cmd_evaluate(a: argparse.Namespace) -> int:
-    from .runs import evaluate_policy, load_policy
+    from .deploy import load_runtime
+    from .runs import evaluate_policy
 
-    policy, run = load_policy(a.run)
+    policy, run = load_runtime(a.run)
     t0 = time.perf_counter()
     res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed)
     d = {"run": str(run.path), "preset": run.preset.name, "set": a.which, "seed": a.seed,
@@ -213,10 +224,10 @@ def _finite(d: dict) -> dict:
 
 
 def _cmd_simulate(a: argparse.Namespace) -> int:
+    from .deploy import load_runtime
     from .experiments import simulate_episode
-    from .runs import load_policy
 
-    policy, run = load_policy(a.run)
+    policy, run = load_runtime(a.run)
     out = simulate_episode(policy, run.preset, tuple(a.init), weight=a.weight, disturb=a.disturb,
                            seconds=a.seconds, gif=a.gif, png=a.png)
     if a.json:
@@ -254,12 +265,34 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(a: argparse.Namespace) -> int:
+    from .deploy import export_run
+
+    dtype = None
+    if a.dtype is not None:
+        import torch
+
+        dtype = getattr(torch, a.dtype)
+    try:
+        rep = export_run(a.run, a.out, fmt=a.fmt, dtype=dtype)
+    except ImportError as exc:
+        _err(str(exc))
+        return 2
+    if a.json:
+        print(json.dumps(rep))
+    else:
+        print(f"wrote {rep['path']} ({rep['format']}, {rep['dtype']}, {rep['bytes'] / 1e6:.2f} MB, "
+              f"method {rep['method']})")
+    return 0
+
+
 _COMMANDS = {
     "train": _cmd_train,
     "evaluate": _cmd_evaluate,
     "simulate": _cmd_simulate,
     "experiments": _cmd_experiments,
     "bench": _cmd_bench,
+    "export": _cmd_export,
 }
 
 

@@ -25,8 +25,8 @@ import numpy as np
 import torch
 
 from .._validate import check_tensor
-from ..tt._kernels import SliceTable, chain_mv, next_index
 from ..tt.grid import Grid
+from ._batch import BatchTables, flops_per_state
 from ._single import AxisLookup, SinglePath, finite_floats
 from .projection import Projection, check_projection, project_batch, project_values
 
@@ -34,8 +34,6 @@ __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
 
 #: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
 EXACT_LIMIT = 2**24
-# Elements of the (B, P) score block per batch chunk: stays in cache, bounds memory.
-_SCORE_BUDGET = 2**18
 _METHODS = ("auto", "exact", "ttgo")
 
 PathLike = str | os.PathLike
@@ -43,22 +41,6 @@ PathLike = str | os.PathLike
 
 def _is_perm(order: Any, n: int) -> bool:
     return isinstance(order, (list, tuple)) and sorted(order) == list(range(n))
-
-
-class _Tables:
-    """Batch-path tables for one device and dtype."""
-
-    def __init__(self, rt: PolicyRuntime, device: torch.device, dtype: torch.dtype) -> None:
-        ns = rt.n_state
-        cores = [c.to(device=device, dtype=dtype) for c in rt.cores[:ns]]
-        axes = rt.state_grid_tt.axes
-        self.first = cores[0][0]
-        self.nxt0 = next_index(axes[0], device)
-        self.tables = [SliceTable(c, next_index(a, device))
-                       for c, a in zip(cores[1:], axes[1:], strict=True)]
-        self.matrix = rt.action_matrix.to(device=device, dtype=dtype)
-        self.table = rt.action_table.to(device=device, dtype=dtype)
-        self.chunk = max(1, min(2**14, _SCORE_BUDGET // self.matrix.shape[1]))
 
 
 class PolicyRuntime:
@@ -118,7 +100,7 @@ class PolicyRuntime:
         if method == "exact":
             self.action_matrix = self._contract_actions()
             self.action_table = self._table()
-        self._batch: dict[tuple[str, torch.dtype], _Tables] = {}
+        self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
         self._single: dict[torch.dtype, SinglePath] = {}
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
 
@@ -177,7 +159,9 @@ class PolicyRuntime:
         return {"method": self.method, "state_grid": list(self.state_grid.shape),
                 "action_grid": list(self.action_grid.shape), "action_combinations":
                 self.n_actions, "rank_at_split": self.rank,
-                "ranks": [1] + [int(c.shape[2]) for c in self.cores]}
+                "ranks": [1] + [int(c.shape[2]) for c in self.cores],
+                "multiply_adds_per_state": flops_per_state(self.cores[: self.n_state],
+                                                           self.n_actions)}
 
     # ----- acting -------------------------------------------------------------------------
     def _single_path(self, dtype: torch.dtype) -> SinglePath:
@@ -222,15 +206,7 @@ class PolicyRuntime:
         if self.method == "ttgo":
             return self._act_ttgo(x)
         tab = self._tables(x.device, x.dtype)
-        n = x.shape[0]
-        idx = torch.empty(n, dtype=torch.long, device=x.device)
-        grid = self.state_grid_tt
-        for s in range(0, n, tab.chunk):
-            xs = x[s : s + tab.chunk]
-            i0, _, w = grid.locate(xs, "clamp")
-            v = chain_mv(tab.first, tab.nxt0, tab.tables, i0, w)
-            idx[s : s + tab.chunk] = (v @ tab.matrix).argmax(1)
-        return tab.table[idx]
+        return tab.table[tab.best(x)]
 
     def act(self, states: Any) -> Any:
         """Actions for one state or a batch.
@@ -267,16 +243,17 @@ class PolicyRuntime:
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         tab = self._tables(x.device, x.dtype)
-        i0, _, w = self.state_grid_tt.locate(x, "clamp")
-        return chain_mv(tab.first, tab.nxt0, tab.tables, i0, w) @ tab.matrix
+        return tab.vectors(x) @ tab.matrix
 
-    def _tables(self, device: torch.device, dtype: torch.dtype) -> _Tables:
+    def _tables(self, device: torch.device, dtype: torch.dtype) -> BatchTables:
         if self.method != "exact":
             raise ValueError(f"this runtime uses method {self.method!r}; scores need 'exact'")
         key = (str(device), dtype)
         t = self._batch.get(key)
         if t is None:
-            t = _Tables(self, device, dtype)
+            ns = self.n_state
+            t = BatchTables([c.to(torch.float64) for c in self.cores[:ns]], self.state_grid_tt,
+                            self.action_matrix, self.action_table, device, dtype)
             self._batch[key] = t
         return t
 
