@@ -52,7 +52,9 @@ class PolicyFile:
     tensors: dict[str, torch.Tensor]
 
 
-def write_policy_file(path: PathLike, meta: dict[str, Any], tensors: dict[str, torch.Tensor]) -> int:
+def write_policy_file(
+    path: PathLike, meta: dict[str, Any], tensors: dict[str, torch.Tensor]
+) -> int:
     """Write a policy file atomically.
 
     Args:
@@ -132,8 +134,8 @@ def read_policy_file(path: PathLike) -> PolicyFile:
                 n *= s
             if not 0 <= lo <= hi <= len(data) or hi - lo != n * dt.itemsize:
                 raise ValueError(name)
-            t = torch.frombuffer(bytearray(data[lo:hi]), dtype=dt) if n else torch.empty(0, dtype=dt)
-            tensors[name] = t.reshape(shape)
+            t = torch.frombuffer(bytearray(data[lo:hi]), dtype=dt) if n else torch.empty(0)
+            tensors[name] = t.to(dt).reshape(shape)
     except (KeyError, ValueError, TypeError):
         raise _fail(path, "bad tensor table") from None
     return PolicyFile(meta, tensors)

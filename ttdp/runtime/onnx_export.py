@@ -133,7 +133,9 @@ def export_onnx(runtime: PolicyRuntime, path: PathLike, *,
         import onnx
         from onnx import TensorProto, helper, numpy_helper
     except ImportError:
-        raise ImportError("ONNX export needs the 'onnx' package: pip install 'ttdp[onnx]'") from None
+        raise ImportError(
+            "ONNX export needs the 'onnx' package: pip install 'ttdp[onnx]'"
+        ) from None
     if runtime.method != "exact":
         raise ValueError(f"argument 'runtime': ONNX export needs method 'exact', got "
                          f"{runtime.method!r}")

@@ -17,7 +17,9 @@ from typing import Any
 
 import torch
 
-__all__ = ["Projection", "check_projection", "projection_to_json", "project_batch", "project_values"]
+__all__ = [
+    "Projection", "check_projection", "projection_to_json", "project_batch", "project_values"
+]
 
 Projection = tuple[tuple[str, float, float], ...]
 """Normalized projection: per axis ``(op, a, b)`` with ``b`` the upper end or the period."""
