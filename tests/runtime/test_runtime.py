@@ -1,0 +1,201 @@
+"""PolicyRuntime: exact argmax over the action grid, equal to the brute-force Policy and to an
+independent dense NumPy reference, on awkward grids and on a trained pushing policy; single-state
+and batch paths, dtypes, NumPy input, the TTGO fallback, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from rt_helpers import PROJECTION, project_torch, random_states, reference_actions, solution
+
+from ttdp.cli import main
+from ttdp.deploy import load_runtime
+from ttdp.dp import Policy
+from ttdp.optim import EXACT
+from ttdp.runs import load_policy
+from ttdp.runtime import PolicyRuntime, config_hash, export_solution, read_policy_file
+from ttdp.runtime.projection import check_projection, project_batch, project_values
+from ttdp.systems.pusher_slider import PAPER, AUTHORS_CODE, project, projection_spec
+
+
+@pytest.fixture(scope="module")
+def synth():
+    sol = solution()
+    return sol, PolicyRuntime.from_solution(sol, projection=PROJECTION)
+
+
+@pytest.fixture(scope="module")
+def pusher_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rt") / "run"
+    rc = main(["train", "pusher", "--preset", "tiny", "--out", str(out), "--iterations", "3",
+               "--eval-every", "0", "--quiet"])
+    assert rc == 0
+    return out
+
+
+def pusher_states(n: int, seed: int) -> torch.Tensor:
+    """Random pusher states over (and a little beyond) the domain, faces 0..3."""
+    g = torch.Generator().manual_seed(seed)
+    lo = torch.tensor([-0.6, -0.6, -4.0, -0.12, -0.07, 0.0], dtype=torch.float64)
+    hi = torch.tensor([0.6, 0.6, 4.0, 0.0, 0.07, 3.0], dtype=torch.float64)
+    x = lo + (hi - lo) * torch.rand(n, 6, generator=g, dtype=torch.float64)
+    x[:, 5] = x[:, 5].round()
+    return x
+
+
+def test_synthetic_matches_independent_reference_and_exact_policy(synth):
+    sol, rt = synth
+    x = random_states(10_000, seed=1)
+    ref = reference_actions(sol, x, project_torch)
+    batch = rt.act(x)
+    assert batch.shape == (10_000, 3) and batch.dtype == torch.float64
+    np.testing.assert_array_equal(batch.numpy(), ref)
+    exact = Policy(sol, ttgo=EXACT, project=project_torch).act(x)
+    assert torch.equal(exact, batch)
+    single = np.stack([rt.act(s).numpy() for s in x[:2000]])
+    np.testing.assert_array_equal(single, ref[:2000])
+
+
+def test_scores_equal_the_tt_at_every_action(synth):
+    sol, rt = synth
+    x = random_states(7, seed=2)
+    s = rt.scores(x)  # (7, P)
+    pol = Policy(sol, project=project_torch)
+    xp = project_torch(x)
+    n, p = s.shape
+    acts = rt.action_table
+    adv = pol.advantage(xp.repeat_interleave(p, 0), acts.repeat(n, 1)).view(n, p)
+    torch.testing.assert_close(s, adv, rtol=1e-12, atol=1e-12)
+
+
+def test_float32_agrees_except_near_ties(synth):
+    sol, rt = synth
+    x = random_states(2000, seed=3)
+    a64, a32 = rt.act(x), rt.act(x.float())
+    assert a32.dtype == torch.float32
+    diff = (a64.float() != a32).any(1)
+    if bool(diff.any()):  # only where the two best actions differ by float32 round-off
+        s = rt.scores(x[diff])
+        top = s.topk(2, dim=1).values
+        assert bool(((top[:, 0] - top[:, 1]) <= 1e-4 * s.abs().max(1).values).all())
+    assert int(diff.sum()) <= 20
+    one = rt.act(x[0].float())
+    assert one.dtype == torch.float32 and torch.equal(one, a32[0])
+
+
+def test_numpy_and_sequence_inputs(synth):
+    _, rt = synth
+    x = random_states(5, seed=4)
+    want = rt.act(x).numpy()
+    np.testing.assert_array_equal(rt.act(x.numpy()), want)
+    np.testing.assert_array_equal(rt.act(x[0].tolist()), want[0])
+    np.testing.assert_array_equal(rt.act_one(x[1].numpy()), want[1])
+    out = rt.act(x[2].numpy())
+    out[:] = 99.0  # a fresh copy: the tables are not touched
+    np.testing.assert_array_equal(rt.act(x[2].numpy()), want[2])
+
+
+def test_bad_input_is_refused(synth):
+    _, rt = synth
+    with pytest.raises(ValueError, match="argument 'states'"):
+        rt.act(torch.zeros(3, 5, dtype=torch.float64))
+    with pytest.raises(ValueError, match="argument 'state'"):
+        rt.act([0.0, float("nan"), 1.0, 0.5])
+    with pytest.raises(ValueError, match="argument 'state'"):
+        rt.act([0.0, 1.0])
+    with pytest.raises(ValueError, match="non-finite"):
+        rt.act(torch.tensor([[0.0, math.inf, 1.0, 0.5]], dtype=torch.float64))
+    with pytest.raises(TypeError, match="floating"):
+        rt.act(torch.zeros(2, 4, dtype=torch.long))
+    with pytest.raises(ValueError, match="argument 'method'"):
+        PolicyRuntime.from_solution(solution(), method="fast")
+
+
+def test_ttgo_method_equals_policy_and_is_never_better_than_exact(synth):
+    sol, rt = synth
+    ttgo = PolicyRuntime.from_solution(sol, projection=PROJECTION, method="ttgo")
+    assert ttgo.method == "ttgo" and rt.method == "exact"
+    x = random_states(500, seed=5)
+    got = ttgo.act(x)
+    assert torch.equal(got, Policy(sol, project=project_torch).act(x))
+    pol = Policy(sol, project=project_torch)
+    xp = project_torch(x)
+    gap = pol.advantage(xp, rt.act(x)) - pol.advantage(xp, got)
+    assert bool((gap >= -1e-12).all())
+
+
+def test_projection_spec_is_the_pusher_projection():
+    x = pusher_states(5000, seed=6) * torch.tensor([1.5, 1.5, 3.0, 2.0, 2.0, 1.0],
+                                                   dtype=torch.float64)
+    for params in (PAPER, AUTHORS_CODE):
+        proj = check_projection(projection_spec(params), 6)
+        want = project(x, params)
+        assert torch.equal(project_batch(proj, x), want)
+        rows = torch.tensor([project_values(proj, r) for r in x[:500].tolist()],
+                            dtype=torch.float64)
+        assert torch.equal(rows, want[:500])
+
+
+@pytest.mark.parametrize("bad", [[{"op": "clamp", "lo": 1.0, "hi": 0.0}], [{"op": "spin"}],
+                                 [{"op": "wrap", "lo": 0.0, "period": -1.0}], "clamp"])
+def test_bad_projection_is_refused(bad):
+    with pytest.raises(ValueError, match="argument 'projection'"):
+        check_projection(bad, 1)
+
+
+def test_pusher_policy_file_matches_exact_policy(pusher_run, tmp_path):
+    """The issue's check: 10,000 random states, runtime == Policy.act with the brute-force
+    argmax, and the scalar path == the batch path."""
+    f = tmp_path / "policy.ttdp"
+    assert main(["export", str(pusher_run), "--out", str(f)]) == 0
+    rt = PolicyRuntime.load(f)
+    pol, _ = load_policy(pusher_run)
+    assert rt.meta["config_hash"] == config_hash(pol.solution.config)
+    assert rt.meta["problem_fingerprint"] == pol.solution.fingerprint
+    x = pusher_states(10_000, seed=7)
+    exact = Policy(pol.solution, ttgo=EXACT, project=pol.project).act(x)
+    got = rt.act(x)
+    assert torch.equal(got, exact)
+    single = torch.stack([rt.act(s) for s in x[:3000]])
+    assert torch.equal(single, got[:3000])
+    ref = reference_actions(pol.solution, x[:1000], pol.project)
+    np.testing.assert_array_equal(got[:1000].numpy(), ref)
+    mem, _ = load_runtime(pusher_run)
+    assert torch.equal(mem.act(x[:500]), got[:500])
+
+
+def test_float32_file_and_evaluate_uses_runtime(pusher_run, tmp_path, capsys):
+    f = tmp_path / "p32.ttdp"
+    assert main(["export", str(pusher_run), "--out", str(f), "--dtype", "float32"]) == 0
+    rt = PolicyRuntime.load(f)
+    assert rt.cores[0].dtype == torch.float32
+    f64 = tmp_path / "p64.ttdp"
+    export_solution(load_policy(pusher_run)[0].solution, f64)
+    nbytes = [sum(t.numel() * t.element_size() for t in read_policy_file(p).tensors.values())
+              for p in (f, f64)]
+    assert 2 * nbytes[0] == nbytes[1]
+    capsys.readouterr()
+    assert main(["evaluate", str(pusher_run), "--episodes", "8", "--json"]) == 0
+    assert '"n": 8' in capsys.readouterr().out
+
+
+def test_cli_onnx_export_runs_in_onnxruntime(pusher_run, tmp_path):
+    pytest.importorskip("onnx")
+    ort = pytest.importorskip("onnxruntime")
+    f = tmp_path / "p.onnx"
+    assert main(["export", str(pusher_run), "--out", str(f), "--format", "onnx",
+                 "--dtype", "float64"]) == 0
+    sess = ort.InferenceSession(str(f), providers=["CPUExecutionProvider"])
+    x = pusher_states(3000, seed=10)
+    acts, _ = sess.run(None, {"states": x.numpy()})
+    rt, _ = load_runtime(pusher_run)
+    assert torch.equal(torch.from_numpy(acts), rt.act(x))
+
+
+def test_cli_export_errors(pusher_run, tmp_path, capsys):
+    assert main(["export", str(tmp_path / "nope"), "--out", str(tmp_path / "p.ttdp")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not exist" in err
