@@ -10,7 +10,7 @@ import math
 import numpy as np
 import torch
 
-from ttdp.dp import SolverConfig, Solution
+from ttdp.dp import Solution, SolverConfig
 from ttdp.tt import TT, Axis, Grid
 
 STATE_ORDER = (2, 0, 3, 1)

@@ -18,7 +18,7 @@ from ttdp.optim import EXACT
 from ttdp.runs import load_policy
 from ttdp.runtime import PolicyRuntime, config_hash, export_solution, read_policy_file
 from ttdp.runtime.projection import check_projection, project_batch, project_values
-from ttdp.systems.pusher_slider import PAPER, AUTHORS_CODE, project, projection_spec
+from ttdp.systems.pusher_slider import AUTHORS_CODE, PAPER, project, projection_spec
 
 
 @pytest.fixture(scope="module")
