@@ -113,14 +113,15 @@ def test_the_safetensors_library_reads_the_file(policy_file):
     assert meta == read_policy_file(f).meta
 
 
-@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
-def test_onnx_model_matches_runtime(policy_file, tmp_path, dtype):
+@pytest.mark.parametrize("dtype,gemm", [(torch.float64, 48), (torch.float32, 48),
+                                        (torch.float64, 0)])
+def test_onnx_model_matches_runtime(policy_file, tmp_path, dtype, gemm):
     pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
     f, _ = policy_file
     rt = PolicyRuntime.load(f)
     model = tmp_path / "p.onnx"
-    export_onnx(rt, model, dtype=dtype)
+    export_onnx(rt, model, dtype=dtype, gemm_max_nodes=gemm)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     sess = ort.InferenceSession(str(model), opts, providers=["CPUExecutionProvider"])

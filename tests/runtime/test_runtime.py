@@ -89,7 +89,8 @@ def test_float32_agrees_except_near_ties(synth):
 def test_numpy_and_sequence_inputs(synth):
     _, rt = synth
     x = random_states(5, seed=4)
-    want = rt.act(x).numpy()
+    want = rt.act(x).numpy()  # 5 states: the batch path
+    np.testing.assert_array_equal(rt.act(x[:3]).numpy(), want[:3])  # a few: the scalar path
     np.testing.assert_array_equal(rt.act(x.numpy()), want)
     np.testing.assert_array_equal(rt.act(x[0].tolist()), want[0])
     np.testing.assert_array_equal(rt.act_one(x[1].numpy()), want[1])

@@ -5,7 +5,8 @@ Input ``states`` ``(N, n)`` (natural order), output ``actions`` ``(N, m)`` (natu
 :class:`~ttdp.runtime.PolicyRuntime` written in standard operators (opset 17): the projection
 (``Clip``, a ``Mod``-based wrap), the neighbour lookup on arbitrary sorted nodes (a count of
 the nodes ``<= x``, since ONNX has no searchsorted; nearest choice on discrete axes), the
-interpolated state-side contraction (``Gather`` of core slices, batched ``MatMul``, lerp), the
+interpolated state-side contraction (per axis the one-hot interpolation weights times the row
+vector, then one ``MatMul`` with the core), the
 precomputed action-side matrix and ``ArgMax``. Needs the ``onnx`` extra (``onnx``; running it
 needs ``onnxruntime``).
 """
@@ -112,8 +113,47 @@ def _lerp(g: _Graph, a: str, b: str, w: str) -> str:
     return g.op("Add", a, g.op("Mul", wc, g.op("Sub", b, a)))
 
 
+# Per axis, v_new[b] = v[b] @ interpolated slice. Two graphs: gather each state's two slices
+# (B, r, 2 r') and one batched MatMul, or the (B, n) one-hot interpolation weights times v as a
+# (B, n r) @ (n r, r') GEMM, n / 2 times the multiply-adds. In onnxruntime (1 thread, quick
+# policy, 1,000 states) a gathered element cost ~25x a GEMM multiply-add, so the GEMM wins
+# below ~50 nodes.
+_GEMM_MAX_NODES = 48
+
+
+def _onehot_mv(g: _Graph, v: str, perm: np.ndarray, i0: str, i1: str | None,
+               w: str | None) -> str:
+    n, r, rr = perm.shape
+    hot = g.const(np.arange(n, dtype=np.int64)[None, :], "range", np.int64)
+    et = 1 if g.dtype == np.float32 else 11
+
+    def onehot(i: str) -> str:
+        eq = g.op("Equal", g.op("Unsqueeze", i, g.const([1], "ax", np.int64)), hot)
+        return g.op("Cast", eq, to=et)
+
+    wts = onehot(i0) if w is None else _lerp(g, onehot(i0), onehot(i1), w)
+    z = g.op("Mul", g.op("Unsqueeze", wts, g.const([2], "ax", np.int64)),
+             g.op("Unsqueeze", v, g.const([1], "ax", np.int64)))  # (N, n, r)
+    z = g.op("Reshape", z, g.const([-1, n * r], "shape", np.int64))
+    return g.op("MatMul", z, g.const(perm.reshape(n * r, rr), "core"))
+
+
+def _gather_mv(g: _Graph, v: str, perm: np.ndarray, i0: str, w: str | None) -> str:
+    vv = g.op("Unsqueeze", v, g.const([1], "ax", np.int64))  # (N, 1, r)
+    sq = g.const([1], "ax", np.int64)
+    if w is None:
+        return g.op("Squeeze", g.op("MatMul", vv, g.op("Gather", g.const(perm, "core"), i0)), sq)
+    n, _, rr = perm.shape
+    # slice i beside its partner i + 1 (0 after the last, used only on periodic axes)
+    pair = np.concatenate([perm, perm[[(i + 1) % n for i in range(n)]]], axis=2)
+    u = g.op("Squeeze", g.op("MatMul", vv, g.op("Gather", g.const(pair, "pair"), i0)), sq)
+    lo = g.op("Slice", u, g.const([0], "s", np.int64), g.const([rr], "s", np.int64), sq)
+    hi = g.op("Slice", u, g.const([rr], "s", np.int64), g.const([2 * rr], "s", np.int64), sq)
+    return _lerp(g, lo, hi, w)
+
+
 def export_onnx(runtime: PolicyRuntime, path: PathLike, *,
-                dtype: torch.dtype = torch.float32) -> int:
+                dtype: torch.dtype = torch.float32, gemm_max_nodes: int = _GEMM_MAX_NODES) -> int:
     """Write ``runtime``'s exact-enumeration policy as an ONNX model.
 
     Args:
@@ -121,6 +161,8 @@ def export_onnx(runtime: PolicyRuntime, path: PathLike, *,
         path: target ``.onnx`` file (written atomically).
         dtype: ``torch.float32`` (default) or ``torch.float64`` for the inputs, tables and
             arithmetic.
+        gemm_max_nodes: axes with at most this many nodes use the one-hot GEMM graph, longer
+            ones the gather graph (same values; a speed trade-off, see above).
 
     Returns:
         The file size in bytes.
@@ -142,6 +184,7 @@ def export_onnx(runtime: PolicyRuntime, path: PathLike, *,
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"argument 'dtype': expected torch.float32 or torch.float64, got {dtype}")
     npd = np.float32 if dtype == torch.float32 else np.float64
+    et = TensorProto.FLOAT if npd == np.float32 else TensorProto.DOUBLE
     g = _Graph(helper, numpy_helper, np.dtype(npd))
     ns = runtime.n_state
     proj = [_project(g, _column(g, "states", k), *runtime.projection[k]) for k in range(ns)]
@@ -156,27 +199,15 @@ def export_onnx(runtime: PolicyRuntime, path: PathLike, *,
             if w is not None:
                 v = _lerp(g, v, g.op("Gather", rows, i1), w)
             continue
-        vv = g.op("Unsqueeze", v, g.const([1], "ax", np.int64))  # (N, 1, r)
-        if w is None:
-            u = g.op("MatMul", vv, g.op("Gather", g.const(perm, "core"), i0))
-            v = g.op("Squeeze", u, g.const([1], "ax", np.int64))
-            continue
-        rr = perm.shape[2]
-        pair = np.concatenate([perm, perm[[(int(i) + 1) % perm.shape[0]
-                                           for i in range(perm.shape[0])]]], axis=2)
-        u = g.op("Squeeze", g.op("MatMul", vv, g.op("Gather", g.const(pair, "pair"), i0)),
-                 g.const([1], "ax", np.int64))
-        lo = g.op("Slice", u, g.const([0], "s", np.int64), g.const([rr], "s", np.int64),
-                  g.const([1], "ax", np.int64))
-        hi = g.op("Slice", u, g.const([rr], "s", np.int64), g.const([2 * rr], "s", np.int64),
-                  g.const([1], "ax", np.int64))
-        v = _lerp(g, lo, hi, w)
+        if perm.shape[0] <= gemm_max_nodes:
+            v = _onehot_mv(g, v, perm, i0, i1, w)
+        else:
+            v = _gather_mv(g, v, perm, i0, w)
     scores = g.op("MatMul", v, g.const(runtime.action_matrix.numpy().astype(npd), "actions_M"))
     index = g.op("ArgMax", scores, axis=1, keepdims=0)
     acts = g.op("Gather", g.const(runtime.action_table.numpy().astype(npd), "action_table"), index)
     g.nodes.append(helper.make_node("Identity", [acts], ["actions"]))
     g.nodes.append(helper.make_node("Identity", [index], ["index"]))
-    et = TensorProto.FLOAT if npd == np.float32 else TensorProto.DOUBLE
     graph = helper.make_graph(
         g.nodes, "ttdp_policy",
         [helper.make_tensor_value_info("states", et, ["N", ns])],

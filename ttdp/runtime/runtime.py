@@ -35,6 +35,8 @@ __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
 #: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
 EXACT_LIMIT = 2**24
 _METHODS = ("auto", "exact", "ttgo")
+# Batches up to this size go through the scalar path, one state at a time.
+_SCALAR_MAX = 4
 
 PathLike = str | os.PathLike
 
@@ -202,6 +204,12 @@ class PolicyRuntime:
             ``(N, m)`` actions in natural order, dtype and device of ``states``.
         """
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        if states.shape[0] <= _SCALAR_MAX and states.device.type == "cpu" and (
+                self.method == "exact"):
+            # a few states: the scalar path's fixed cost is ~10x below the batch path's
+            rows = [self.act_one(r, states.dtype) for r in states.tolist()]
+            out = torch.from_numpy(np.stack(rows)) if rows else torch.empty(0, self.n_action)
+            return out.to(states.dtype)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         if self.method == "ttgo":
             return self._act_ttgo(x)

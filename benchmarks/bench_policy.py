@@ -1,0 +1,234 @@
+"""Policy latency: the lean runtime against Policy.act (TTGO), brute force and ONNX.
+
+Usage::
+
+    python benchmarks/bench_policy.py RUN_DIR [--paper] [--evaluate] [--threads 1] [--no-write]
+
+``RUN_DIR`` is a trained run (the README's: ``ttdp train pusher --preset quick``). Its policy is
+exported with ``ttdp export`` (file size, load time), then, in the same run, in float64 and
+float32, for
+
+- ``Policy.act``: the library policy (TTGO beam search, the solution's settings);
+- brute force: ``Policy`` with :data:`ttdp.optim.EXACT` (every action, the general machinery);
+- runtime: :class:`ttdp.runtime.PolicyRuntime` (exact enumeration, precomputed action side);
+- ONNX: the ``ttdp export --format onnx`` model in onnxruntime (needs the ``onnx`` extra);
+
+it times one state (median and p99 of ``--calls`` calls; 1,000 for the two ``Policy`` rows) and
+batches of 1, 100, 1,000 and 100,000 states, and checks that the runtime's actions equal brute
+force on 10,000 random states. ``--paper`` adds a policy on the ``paper`` preset's grids (200 nodes
+per continuous state axis, 50 x 50 x 4 actions) with rank-50 smooth random cores, since a paper
+policy is not trained here: its latency is that of a real one of the same ranks, its actions are
+not. ``--evaluate`` times the README's evaluation (1,000 episodes, ``--set full``) with
+``Policy.act`` and with the runtime. Writes the ``## Policy runtime`` section of
+``benchmarks/RESULTS.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
+
+from ttdp.deploy import export_run, load_runtime
+from ttdp.dp import Policy, Solution, SolverConfig
+from ttdp.optim import EXACT
+from ttdp.runs import evaluate_policy, load_policy
+from ttdp.runtime import PolicyRuntime, export_onnx
+from ttdp.systems.pusher_slider import PAPER, PAPER_GRID, project, projection_spec
+from ttdp.tt import TT
+
+SECTION = "## Policy runtime"
+BATCHES = (1, 100, 1000, 100_000)
+
+
+def states(n: int, seed: int) -> torch.Tensor:
+    """Random pusher states over the domain (faces 0..3), float64."""
+    g = torch.Generator().manual_seed(seed)
+    lo = torch.tensor([-0.5, -0.5, -math.pi, -0.1, -0.06, 0.0], dtype=torch.float64)
+    hi = torch.tensor([0.5, 0.5, math.pi, -0.065, 0.06, 3.0], dtype=torch.float64)
+    x = lo + (hi - lo) * torch.rand(n, 6, generator=g, dtype=torch.float64)
+    x[:, 5] = x[:, 5].round()
+    return x
+
+
+def per_call(f, n: int) -> tuple[float, float]:
+    """Median and p99 seconds of ``n`` calls (after 20 warm-up calls)."""
+    for _ in range(min(20, n)):
+        f()
+    ts = np.empty(n)
+    for i in range(n):
+        t = time.perf_counter()
+        f()
+        ts[i] = time.perf_counter() - t
+    return float(np.median(ts)), float(np.percentile(ts, 99))
+
+
+def best_of(f, reps: int) -> float:
+    f()
+    out = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        f()
+        out.append(time.perf_counter() - t)
+    return min(out)
+
+
+def paper_solution(rank: int = 50, seed: int = 0) -> Solution:
+    """A Solution on the paper grids whose advantage TT has smooth random rank-``rank`` cores."""
+    from bench_ttgo import smooth_core  # noqa: E402  (benchmarks/ is on sys.path)
+
+    g = torch.Generator().manual_seed(seed)
+    grid = PAPER_GRID.joint
+    ranks = [1] + [rank] * (grid.d - 1) + [1]
+    ranks[-2] = min(rank, 4)  # the last (face) axis has 4 nodes
+    cores = [smooth_core(ranks[i], grid.axes[i], ranks[i + 1], g) for i in range(grid.d)]
+    sg, ag = PAPER_GRID.state, PAPER_GRID.action
+    v = TT([torch.ones(1, n, 1, dtype=torch.float64) for n in sg.shape], sg)
+    problem = {"name": "pusher_slider (synthetic paper-size TT)", "state_grid": sg.to_dict(),
+               "action_grid": ag.to_dict(), "state_order": list(range(6)),
+               "action_order": list(range(3))}
+    return Solution(V=v, A=TT(cores, grid), problem=problem, fingerprint="synthetic",
+                    config=SolverConfig())
+
+
+def onnx_session(rt: PolicyRuntime, dtype: torch.dtype, folder: Path):
+    try:
+        import onnxruntime as ort
+    except ImportError:
+        return None, None
+    f = folder / f"p_{str(dtype)[6:]}.onnx"
+    size = export_onnx(rt, f, dtype=dtype)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(f), opts, providers=["CPUExecutionProvider"])
+    return sess, size
+
+
+def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> list[str]:
+    """Rows of the latency tables for one policy, both dtypes."""
+    proj = projection_spec(params)
+    pol = Policy(sol, project=lambda x: project(x, params, validate=False))
+    brute = Policy(sol, ttgo=EXACT, project=pol.project)
+    rt = PolicyRuntime.from_solution(sol, projection=proj)
+    x = states(100_000, seed=1)
+    check = x[:10_000]
+    same = bool(torch.equal(rt.act(check), brute.act(check)))
+    scores = rt.scores(check)
+    best = scores.max(1).values
+    got = brute.advantage(project(check, params), pol.act(check))
+    rel_gap = (best - got) / (best - scores.mean(1)).clamp(min=1e-12)
+    del scores
+    lines = [f"**{name}**: {rt.describe()['method']} enumeration of "
+             f"{rt.n_actions:,} actions, rank {rt.rank} at the state/action split, ranks "
+             f"{rt.describe()['ranks']}, {rt.describe()['multiply_adds_per_state']:,} "
+             f"multiply-adds per state. Runtime actions equal brute force on 10,000 random "
+             f"states: **{same}**. `Policy.act` (TTGO) is optimal on "
+             f"{100 * float((rel_gap <= 1e-12).double().mean()):.1f} % of them (mean relative "
+             f"gap {float(rel_gap.mean()):.2e}).", ""]
+    lines += ["| dtype | method | 1 state median (us) | 1 state p99 (us) | batch 1 (ms) | "
+              "batch 100 (ms) | batch 1,000 (ms) | batch 100,000 (ms) |",
+              "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for dtype in (torch.float64, torch.float32):
+        xd = x.to(dtype)
+        one = xd[0]
+        sess, _ = onnx_session(rt, dtype, folder)
+        methods = [("Policy.act (TTGO)", pol.act, min(calls, 1000)),
+                   ("brute force (Policy, EXACT)", brute.act, min(calls, 1000)),
+                   ("runtime", rt.act, calls)]
+        if sess is not None:
+            methods.append(("ONNX (onnxruntime)",
+                            lambda s, sess=sess: sess.run(None, {"states": s.numpy()})[0], calls))
+        for label, f, n in methods:
+            one_in = one.unsqueeze(0) if label.startswith("ONNX") else one
+            med, p99 = per_call(lambda f=f, o=one_in: f(o), n)
+            cells, last, prev_nb = [], 0.0, 1
+            for nb in BATCHES:
+                xb = xd[:nb]
+                if last * nb / max(prev_nb, 1) > 120.0:  # would take minutes: skipped
+                    cells.append("—")
+                    continue
+                reps = 1 if nb >= 100_000 else (3 if label.startswith(("Policy", "brute")) else 10)
+                last, prev_nb = best_of(lambda f=f, xb=xb: f(xb), reps), nb
+                cells.append(f"{1e3 * last:.3f}")
+            lines.append(f"| {str(dtype)[6:]} | {label} | {1e6 * med:.1f} | {1e6 * p99:.1f} | "
+                         + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run", help="a trained run directory (the README's quick run)")
+    ap.add_argument("--paper", action="store_true", help="add the paper-size synthetic policy")
+    ap.add_argument("--evaluate", action="store_true",
+                    help="time the README's 1,000-episode evaluation, before and after")
+    ap.add_argument("--calls", type=int, default=10_000, help="calls for the one-state timing")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--no-write", action="store_true")
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    load0 = os.getloadavg()
+    t_start = time.perf_counter()
+    pol, run = load_policy(a.run)
+    out: list[str] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        f = folder / "policy.ttdp"
+        rep = export_run(a.run, f)
+        load_s = statistics.median(
+            best_of(lambda: PolicyRuntime.load(f), 1) for _ in range(5))
+        out.append(f"Exported file of `{a.run}` (preset `{run.preset.name}`): "
+                   f"{rep['bytes'] / 1e6:.2f} MB ({rep['dtype']}); `PolicyRuntime.load` "
+                   f"{1e3 * load_s:.1f} ms (median of 5, including the precomputation).")
+        out.append("")
+        out += bench_policy(f"`{run.preset.name}` policy ({a.run})", pol.solution,
+                            run.preset.params, folder, a.calls)
+        if a.paper:
+            out.append("")
+            sol = paper_solution()
+            t0 = time.perf_counter()
+            PolicyRuntime.from_solution(sol, projection=projection_spec(PAPER))
+            out.append(f"Runtime precomputation for the paper-size TT: "
+                       f"{1e3 * (time.perf_counter() - t0):.0f} ms.")
+            out.append("")
+            out += bench_policy("paper-size synthetic policy (rank 50)", sol, PAPER, folder,
+                                a.calls)
+    if a.evaluate:
+        rt, _ = load_runtime(a.run)
+        secs, rates = [], []
+        for p in (pol, rt):
+            t0 = time.perf_counter()
+            res = evaluate_policy(p, run.preset, episodes=1000, which="full")
+            secs.append(time.perf_counter() - t0)
+            rates.append(res.metrics.success_rate)
+        out += ["", "README evaluation (`ttdp evaluate RUN_DIR --episodes 1000 --set full`, "
+                    "1,000 episodes of 2,000 steps):", "",
+                "| policy | seconds | success |", "|---|---:|---:|",
+                f"| Policy.act (TTGO, before) | {secs[0]:.1f} | {100 * rates[0]:.1f} % |",
+                f"| runtime (exact, now) | {secs[1]:.1f} | {100 * rates[1]:.1f} % |"]
+    load1 = os.getloadavg()
+    head = (f"`python benchmarks/bench_policy.py {a.run}{' --paper' if a.paper else ''}"
+            f"{' --evaluate' if a.evaluate else ''} --threads {a.threads}`: torch "
+            f"{torch.__version__}, CPU ({platform.machine()}, {os.cpu_count()} cores), "
+            f"{a.threads} thread(s), load average {load0[0]:.1f} before / {load1[0]:.1f} after "
+            f"(the machine is shared: compare rows of one run, not absolute numbers), "
+            f"{time.perf_counter() - t_start:.0f} s in all. One-state timings are per call "
+            f"({a.calls:,} calls; 1,000 for the two `Policy` rows); batch timings are the best "
+            f"of 3-10 repetitions (1 for 100,000 states).")
+    text = "\n".join([head, ""] + out)
+    print(text)
+    if not a.no_write:
+        write_section(SECTION, text)
+
+
+if __name__ == "__main__":
+    main()
