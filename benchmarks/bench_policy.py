@@ -30,6 +30,7 @@ import math
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -48,6 +49,7 @@ from ttdp.tt import TT
 
 SECTION = "## Policy runtime"
 BATCHES = (1, 100, 1000, 100_000)
+ONNX_CHUNK = 10_000
 
 
 def states(n: int, seed: int) -> torch.Tensor:
@@ -114,6 +116,16 @@ def onnx_session(rt: PolicyRuntime, dtype: torch.dtype, folder: Path):
     return sess, size
 
 
+def onnx_act(sess, x: torch.Tensor) -> np.ndarray:
+    """Run the ONNX model on chunks of at most ONNX_CHUNK states (its intermediates are
+    ``(N, r, 2 r')`` or ``(N, n, r)`` arrays: 100,000 states at once need gigabytes)."""
+    xn = x.numpy()
+    if xn.shape[0] <= ONNX_CHUNK:
+        return sess.run(None, {"states": xn})[0]
+    return np.concatenate([sess.run(None, {"states": xn[s : s + ONNX_CHUNK]})[0]
+                           for s in range(0, xn.shape[0], ONNX_CHUNK)])
+
+
 def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> list[str]:
     """Rows of the latency tables for one policy, both dtypes."""
     proj = projection_spec(params)
@@ -123,11 +135,12 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> 
     x = states(100_000, seed=1)
     check = x[:10_000]
     same = bool(torch.equal(rt.act(check), brute.act(check)))
-    scores = rt.scores(check)
-    best = scores.max(1).values
+    parts = [rt.scores(check[s : s + 500]) for s in range(0, check.shape[0], 500)]
+    best = torch.cat([p.max(1).values for p in parts])
+    mean = torch.cat([p.mean(1) for p in parts])
+    del parts
     got = brute.advantage(project(check, params), pol.act(check))
-    rel_gap = (best - got) / (best - scores.mean(1)).clamp(min=1e-12)
-    del scores
+    rel_gap = (best - got) / (best - mean).clamp(min=1e-12)
     lines = [f"**{name}**: {rt.describe()['method']} enumeration of "
              f"{rt.n_actions:,} actions, rank {rt.rank} at the state/action split, ranks "
              f"{rt.describe()['ranks']}, {rt.describe()['multiply_adds_per_state']:,} "
@@ -147,7 +160,7 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> 
                    ("runtime", rt.act, calls)]
         if sess is not None:
             methods.append(("ONNX (onnxruntime)",
-                            lambda s, sess=sess: sess.run(None, {"states": s.numpy()})[0], calls))
+                            lambda s, sess=sess: onnx_act(sess, s), calls))
         for label, f, n in methods:
             one_in = one.unsqueeze(0) if label.startswith("ONNX") else one
             med, p99 = per_call(lambda f=f, o=one_in: f(o), n)
@@ -160,6 +173,7 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> 
                 reps = 1 if nb >= 100_000 else (3 if label.startswith(("Policy", "brute")) else 10)
                 last, prev_nb = best_of(lambda f=f, xb=xb: f(xb), reps), nb
                 cells.append(f"{1e3 * last:.3f}")
+            print(f"  {name} {dtype} {label}: done", file=sys.stderr, flush=True)
             lines.append(f"| {str(dtype)[6:]} | {label} | {1e6 * med:.1f} | {1e6 * p99:.1f} | "
                          + " | ".join(cells) + " |")
     return lines
@@ -203,6 +217,7 @@ def main() -> None:
             out += bench_policy("paper-size synthetic policy (rank 50)", sol, PAPER, folder,
                                 a.calls)
     if a.evaluate:
+        print("  evaluation ...", file=sys.stderr, flush=True)
         rt, _ = load_runtime(a.run)
         secs, rates = [], []
         for p in (pol, rt):
@@ -223,7 +238,8 @@ def main() -> None:
             f"(the machine is shared: compare rows of one run, not absolute numbers), "
             f"{time.perf_counter() - t_start:.0f} s in all. One-state timings are per call "
             f"({a.calls:,} calls; 1,000 for the two `Policy` rows); batch timings are the best "
-            f"of 3-10 repetitions (1 for 100,000 states).")
+            f"of 3-10 repetitions (1 for 100,000 states); ONNX gets batches above {ONNX_CHUNK:,} "
+            f"states in chunks of {ONNX_CHUNK:,}.")
     text = "\n".join([head, ""] + out)
     print(text)
     if not a.no_write:

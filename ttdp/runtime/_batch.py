@@ -26,8 +26,9 @@ __all__ = ["BatchTables", "LEFT_BUDGET", "flops_per_state"]
 #: Most elements of the leading-axes table (16 MiB in float64).
 LEFT_BUDGET = 2**21
 _MAX_LEFT_AXES = 3
-# Elements of the (B, P) score block of one chunk: stays in cache, bounds memory.
-_SCORE_BUDGET = 2**18
+# Elements of the (B, P) score block of one chunk (16 MiB in float64), and the chunk bounds.
+_SCORE_BUDGET = 2**21
+_MIN_CHUNK, _MAX_CHUNK = 256, 4096
 
 
 def _left_table(cores: list[torch.Tensor]) -> int:
@@ -66,7 +67,10 @@ class BatchTables:
                      for j, c in enumerate(cores[k:], start=k)]
         self.matrix = matrix.to(device=device, dtype=dtype)
         self.table = table.to(device=device, dtype=dtype)
-        self.chunk = max(1, min(2**14, _SCORE_BUDGET // self.matrix.shape[1]))
+        # Each chunk streams the whole (r_s, P) matrix once: chunks of a few states re-read it
+        # from memory over and over (4 MB on the paper's grid); very large ones spill the score
+        # block out of cache.
+        self.chunk = max(_MIN_CHUNK, min(_MAX_CHUNK, _SCORE_BUDGET // self.matrix.shape[1]))
         self.use_bag = dtype == torch.float32
         self.cpu = torch.device(device).type == "cpu"
 

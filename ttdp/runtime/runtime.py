@@ -9,11 +9,15 @@ exact on discrete axes, as :func:`ttdp.tt.eval_points`) into a row vector ``v``,
 argmax of ``v @ M``: an exact enumeration of every action on the grid, the same answer as
 :class:`ttdp.dp.Policy` with the brute-force :data:`ttdp.optim.EXACT` setting.
 
-Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. Its cost is ``r_s P``
-multiply-adds per state (500,000 on the paper's 50 x 50 x 4 action grid at rank 50), one dense
-product that needs no search, where TTGO's beam search costs more Python-level operations than
-that whole product (see ``benchmarks/bench_policy.py``). Larger action grids fall back to TTGO
-(:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact.
+Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. It costs ``r_s P``
+multiply-adds per state in one dense product (525,000 on the paper's 50 x 50 x 4 action grid at
+rank 50; 19,000 on the ``quick`` grid). Measured in ``benchmarks/bench_policy.py`` (1 thread):
+for one state it is 4-50x faster than TTGO (``Policy.act``) on both grids, since TTGO's search
+costs more operator dispatch than the whole product; for batches on the paper-size grid TTGO is
+about 2x faster, but it found the best action for only 81 % of the states. Exactness was chosen
+over that batch speed. Larger action grids (``r_s P > EXACT_LIMIT``) fall back to TTGO
+(:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact: ``method``
+says which is in use.
 """
 
 from __future__ import annotations
@@ -46,8 +50,7 @@ def _is_perm(order: Any, n: int) -> bool:
 
 
 class PolicyRuntime:
-    """A deployable TT policy (build with :meth:`load`, :meth:`from_solution` or
-    :meth:`from_policy_file`).
+    """A deployable TT policy (build with :meth:`load` or :meth:`from_solution`).
 
     Args:
         cores: advantage TT cores in TT order (state axes first, then action axes), float.
