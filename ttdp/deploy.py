@@ -8,13 +8,14 @@ file or an ONNX model.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 import torch
 
 from .runs import RunInfo, load_solution, read_run
-from .runtime import PolicyRuntime, config_hash, export_onnx, export_solution
+from .runtime import EXACT_LIMIT, PolicyRuntime, config_hash, export_onnx, export_solution
 from .systems.pusher_slider import projection_spec
 
 __all__ = ["FORMATS", "load_runtime", "export_run"]
@@ -46,7 +47,8 @@ def export_run(path: PathLike, out: PathLike, *, fmt: str = "ttdp",
         dtype: stored dtype: ``.ttdp`` default as trained, ONNX default ``torch.float32``.
 
     Returns:
-        ``{"path", "format", "bytes", "method", "dtype"}``.
+        ``{"path", "format", "bytes", "method", "dtype"}``; ``method`` is what the runtime
+        will use (``"exact"``, or ``"ttgo"`` for action grids beyond ``EXACT_LIMIT``).
 
     Raises:
         RunError: bad run directory. ValueError: unknown format. ImportError: ONNX without
@@ -68,5 +70,8 @@ def export_run(path: PathLike, out: PathLike, *, fmt: str = "ttdp",
                         sol.problem.get("name", ""), "problem_fingerprint": sol.fingerprint})
         dt = dtype or torch.float32
         size = export_onnx(rt, out, dtype=dt)
-    return {"path": str(Path(out)), "format": fmt, "bytes": size, "method": "exact",
+    ns = len(sol.state_order)
+    n_actions = math.prod(sol.A.shape[ns:])
+    method = "exact" if sol.A.ranks[ns] * n_actions <= EXACT_LIMIT else "ttgo"
+    return {"path": str(Path(out)), "format": fmt, "bytes": size, "method": method,
             "dtype": str(dt).replace("torch.", "")}

@@ -12,9 +12,10 @@ argmax of ``v @ M``: an exact enumeration of every action on the grid, the same 
 Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. It costs ``r_s P``
 multiply-adds per state in one dense product (525,000 on the paper's 50 x 50 x 4 action grid at
 rank 50; 19,000 on the ``quick`` grid). Measured in ``benchmarks/bench_policy.py`` (1 thread):
-for one state it is 4-50x faster than TTGO (``Policy.act``) on both grids, since TTGO's search
-costs more operator dispatch than the whole product; for batches on the paper-size grid TTGO is
-about 2x faster, but it found the best action for only 81 % of the states. Exactness was chosen
+for one state it was 5-25x faster than TTGO (``Policy.act``) on both grids, since TTGO's search
+costs more operator dispatch than the whole product; for batches on the paper-size grid TTGO was
+up to 2x faster (float64; equal in float32), but found the best action for only 81 % of the
+states. Exactness was chosen
 over that batch speed. Larger action grids (``r_s P > EXACT_LIMIT``) fall back to TTGO
 (:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact: ``method``
 says which is in use.
