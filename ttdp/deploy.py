@@ -1,7 +1,8 @@
 """Deploying a trained run: the lean runtime of a run directory, and its export to a file.
 
 :func:`load_runtime` gives the run's feedback law as a :class:`~ttdp.runtime.PolicyRuntime`
-(exact argmax over the action grid, the pusher's projection applied as data), which
+(exact argmax over the action grid, the pusher's projection applied as data, restricted to
+actions that keep the block in the domain), which
 ``ttdp evaluate`` and ``ttdp simulate`` use; :func:`export_run` writes it to a ``.ttdp`` policy
 file or an ONNX model.
 """
@@ -17,6 +18,7 @@ import torch
 from .runs import RunInfo, load_solution, read_run
 from .runtime import EXACT_LIMIT, PolicyRuntime, config_hash, export_onnx, export_solution
 from .systems.pusher_slider import projection_spec
+from .systems.pusher_slider.task import grid_params
 
 __all__ = ["FORMATS", "load_runtime", "export_run"]
 
@@ -32,8 +34,16 @@ def load_runtime(path: PathLike) -> tuple[PolicyRuntime, RunInfo]:
     """
     run = read_run(path)
     sol = load_solution(run)
-    rt = PolicyRuntime.from_solution(sol, projection=projection_spec(run.preset.params))
+    problem = run.preset.problem()
+    # the domain constraint needs the model, so it comes from the task, not the file
+    rt = PolicyRuntime.from_solution(sol, projection=_projection(run),
+                                     admissible=problem.admissible)
     return rt, run
+
+
+def _projection(run: RunInfo) -> list[dict]:
+    """The task's projection as data: onto the extent of the training grid (its margin)."""
+    return projection_spec(grid_params(run.preset.grids, run.preset.params))
 
 
 def export_run(path: PathLike, out: PathLike, *, fmt: str = "ttdp",
@@ -58,7 +68,7 @@ def export_run(path: PathLike, out: PathLike, *, fmt: str = "ttdp",
         raise ValueError(f"argument 'fmt': expected one of {FORMATS}, got {fmt!r}")
     run = read_run(path)
     sol = load_solution(run)
-    proj = projection_spec(run.preset.params)
+    proj = _projection(run)
     if fmt == "ttdp":
         source = {"system": run.system, "preset": run.preset.name,
                   "params": run.preset.params.to_dict()}

@@ -53,6 +53,11 @@ class PusherTrainPreset:
 
 
 _TTGO = TTGOConfig(k=10)
+# Stop once V changes by less than 0.5 % per iteration. The contraction is gamma = 0.99 per
+# value update, so 1e-4 would take hundreds of iterations, and it sits below the value cross's
+# own resolution (eps 1e-3): a cross whose start is within eps returns it unchanged. Measured
+# on `quick`: periodic success is 100 % from iteration 30 on, delta reaches 5e-3 near 46.
+_DELTA_MAX = 5e-3
 
 TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
     "tiny": PusherTrainPreset(
@@ -76,7 +81,7 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         gamma=DISCOUNT,
         solver=SolverConfig(
             eps_v=1e-3, eps_a=1e-3, max_rank_v=40, max_rank_a=60, max_sweeps_v=4,
-            max_sweeps_a=4, n_v=2, delta_max=1e-4, max_iterations=80, ttgo=_TTGO,
+            max_sweeps_a=4, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=2**16,
         ),
         eval_every=10,
@@ -90,7 +95,7 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         gamma=DISCOUNT,
         solver=SolverConfig(
             eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, max_sweeps_v=5,
-            max_sweeps_a=5, n_v=1, delta_max=1e-4, max_iterations=100, ttgo=_TTGO,
+            max_sweeps_a=5, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=10**5,
         ),
         eval_every=5,

@@ -164,8 +164,35 @@ def test_pusher_policy_file_matches_exact_policy(pusher_run, tmp_path):
     assert torch.equal(single, got[:3000])
     ref = reference_actions(pol.solution, x[:1000], pol.project)
     np.testing.assert_array_equal(got[:1000].numpy(), ref)
+    # the run's runtime also keeps the block in the domain, as the run's Policy does
     mem, _ = load_runtime(pusher_run)
-    assert torch.equal(mem.act(x[:500]), got[:500])
+    adm = Policy(pol.solution, ttgo=EXACT, project=pol.project, admissible=pol.admissible)
+    assert torch.equal(mem.act(x[:500]), adm.act(x[:500]))
+
+
+def test_runtime_domain_constraint_equals_policy_and_keeps_the_block_in(pusher_run):
+    """Starts a few millimetres from the domain edge: the constrained runtime equals the
+    constrained brute-force Policy, never steps out, and differs from the free argmax only
+    where that one would step out."""
+    pol, _ = load_policy(pusher_run)
+    x = pusher_states(4000, seed=11)
+    x[:, 3] = x[:, 3].clamp(-0.1, -0.065)
+    x[:, 4] = x[:, 4].clamp(-0.06, 0.06)
+    side = torch.randint(0, 4, (x.shape[0],), generator=torch.Generator().manual_seed(3))
+    edge = 0.5 - 0.002 * torch.rand(x.shape[0], generator=torch.Generator().manual_seed(4))
+    x[:, 0] = torch.where(side == 0, edge, torch.where(side == 1, -edge, x[:, 0].clamp(-.5, .5)))
+    x[:, 1] = torch.where(side == 2, edge, torch.where(side == 3, -edge, x[:, 1].clamp(-.5, .5)))
+    rt, _ = load_runtime(pusher_run)
+    got = rt.act(x)
+    adm = Policy(pol.solution, ttgo=EXACT, project=pol.project, admissible=pol.admissible)
+    assert torch.equal(got, adm.act(x))
+    assert bool(pol.admissible(x, got).all())
+    free = Policy(pol.solution, ttgo=EXACT, project=pol.project).act(x)
+    moved = (got != free).any(dim=1)
+    assert bool(moved.any()), "the set-up must hit the constraint"
+    assert not bool(pol.admissible(x[moved], free[moved]).any())
+    one = torch.stack([rt.act(s) for s in x[:50]])
+    assert torch.equal(one, got[:50])
 
 
 def test_float32_file_and_evaluate_uses_runtime(pusher_run, tmp_path, capsys):

@@ -234,7 +234,7 @@ def test_authors_code_preset_matches_transcription():
 # grids --------------------------------------------------------------------------------------
 def test_grids():
     g = PAPER_GRID
-    assert g.state.shape == (200, 200, 200, 200, 200, 4)
+    assert g.state.shape == (201, 201, 200, 8, 200, 4)
     assert g.action.shape == (50, 50, 4)
     assert g.state.names == ("s_x", "s_y", "s_theta", "p_x", "p_y", "face")
     assert g.action.names == ("v_n", "v_t", "c_n")
@@ -247,13 +247,23 @@ def test_grids():
     assert g.state[4].lo == -0.06 and g.state[4].hi == 0.06
     assert g.action[0].lo == 0.0 and g.action[0].hi == 0.1 and g.action[1].lo == -0.1
     assert g.joint.d == 9
+    assert g.state[3].nodes[-1] == XT and min(abs(v) for v in g.state[0].nodes) < 1e-12
     for q in (QUICK_GRID, TINY_GRID):
         for k in (0, 1, 2, 4):  # a node at the goal and at the face centre
             assert min(abs(v) for v in q.state[k].nodes) < 1e-12
         assert min(abs(v) for v in q.action[1].nodes) < 1e-12
         assert q.state[3].nodes[-1] == XT
-    assert QUICK_GRID.state.shape == (51, 51, 48, 8, 17, 4)
+    assert QUICK_GRID.state.shape == (63, 63, 48, 8, 17, 4)
     assert QUICK_GRID.action.shape == (11, 11, 4)
+    # margin past the domain, graded nodes: finest at the target, none within a step of the edge
+    for q in (QUICK_GRID, PAPER_GRID):
+        x = torch.tensor(q.state[0].nodes, dtype=torch.float64)
+        assert float(x[0]) == pytest.approx(-0.62) and float(x[-1]) == pytest.approx(0.62)
+        assert bool((x[1:] > x[:-1]).all())
+    xq = torch.tensor(QUICK_GRID.state[0].nodes, dtype=torch.float64)
+    h = xq[1:] - xq[:-1]
+    assert float(h.min()) == pytest.approx(float(h[31])) and float(h.max()) > 8 * float(h.min())
+    assert float((xq.abs() - 0.5).abs().min()) > 0.0036
     assert get_grids("tiny") is TINY_GRID
     with pytest.raises(ValueError, match="name"):
         get_grids("huge")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
@@ -48,7 +50,7 @@ def test_problem_rejects_wrong_types() -> None:
 def test_presets_are_named_and_consistent() -> None:
     assert set(TRAIN_PRESETS) == {"tiny", "quick", "paper"}
     paper = get_train_preset("paper")
-    assert paper.grids.state.shape == (200, 200, 200, 200, 200, 4)
+    assert paper.grids.state.shape == (201, 201, 200, 8, 200, 4)
     assert paper.grids.action.shape == (50, 50, 4)
     assert paper.solver.eps_v == paper.solver.eps_a == 1e-3 and paper.gamma == 0.99
     with pytest.raises(ValueError, match="preset"):
@@ -75,3 +77,36 @@ def test_boundary_weight_only_changes_reward_near_edges() -> None:
     torch.testing.assert_close(r0 - r1, 2.0 * boundary_penalty(s, ps.PAPER, 0.1))
     with pytest.raises(ValueError, match="boundary_margin"):
         ps.RewardConfig(boundary_margin=0.0)
+
+
+def test_block_nodes_grading_and_errors() -> None:
+    from ttdp.systems.pusher_slider.grids import block_nodes
+
+    uni = block_nodes(-0.5, 0.5, 11)
+    assert uni == pytest.approx(tuple(-0.5 + 0.1 * k for k in range(11)))
+    x = torch.tensor(block_nodes(-0.62, 0.62, 63, 3.0), dtype=torch.float64)
+    h = x[1:] - x[:-1]
+    assert float(x[31]) == 0.0 and float(x[0]) == -0.62 and float(x[-1]) == 0.62
+    # spacing at the centre is stretch / sinh(stretch) times the uniform one
+    assert float(h[31]) == pytest.approx(1.24 / 62 * 3 / math.sinh(3), rel=1e-3)
+    assert bool((h[32:] >= h[31:-1]).all())  # grows toward the edge
+    for bad in [dict(lo=-0.5, hi=0.4, n=5), dict(lo=-0.5, hi=0.5, n=1),
+                dict(lo=-0.5, hi=0.5, n=5, stretch=-1.0)]:
+        with pytest.raises(ValueError):
+            block_nodes(**bad)
+
+
+def test_exits_and_admissible_actions() -> None:
+    prob = make_problem(ps.TINY_GRID, ps.PAPER)
+    s = torch.tensor([[0.4995, 0.0, 0.0, ps.PAPER.x_touch, 0.0, 0.0],
+                      [0.0, 0.0, 0.0, ps.PAPER.x_touch, 0.0, 0.0]], dtype=torch.float64)
+    push = torch.tensor([[0.1, 0.0, 0.0], [0.1, 0.0, 0.0]], dtype=torch.float64)
+    # pushing face 0 moves the block along +x: 2.5 mm, out of the domain from 0.4995 only
+    assert prob.admissible(s, push).tolist() == [False, True]
+    idle = torch.zeros(2, 3, dtype=torch.float64)
+    assert prob.admissible(s, idle).tolist() == [True, True]
+    from ttdp.systems.pusher_slider.task import exits
+
+    out = torch.tensor([[0.5001, 0, 0, -0.08, 0, 0], [0, -0.5, 0, -0.08, 0, 0]],
+                       dtype=torch.float64)
+    assert exits(out, ps.PAPER).tolist() == [True, False]

@@ -63,18 +63,27 @@ class PolicyRuntime:
         meta: description carried along (from the policy file).
         method: ``"auto"`` (exact when ``r_s * P <= EXACT_LIMIT``), ``"exact"`` or ``"ttgo"``.
         ttgo: TTGO settings for the ``"ttgo"`` method (default :data:`ttdp.optim.POLICY`).
+        admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool``
+            (natural order, unprojected states), e.g. :meth:`ttdp.dp.Problem.admissible`: a
+            state whose best action is not admissible gets its best admissible one, from the
+            same exact scores (as :class:`ttdp.dp.Policy` with ``admissible``). The file does
+            not carry it (it needs the model); the caller supplies it. Calls then go through
+            the batch path (the check is a batched model call); exact method only.
     """
 
     def __init__(self, cores: list[torch.Tensor], state_grid: Grid, action_grid: Grid,
                  state_order: tuple[int, ...], action_order: tuple[int, ...], *,
                  projection: Any = None, meta: dict | None = None, method: str = "auto",
-                 ttgo: Any = None) -> None:
+                 ttgo: Any = None, admissible: Any = None) -> None:
         ns, na = state_grid.d, action_grid.d
         if not _is_perm(list(state_order), ns) or not _is_perm(list(action_order), na):
             raise ValueError(f"argument 'state_order'/'action_order': expected permutations of "
                              f"range({ns}) and range({na}), got {state_order}, {action_order}")
         if method not in _METHODS:
             raise ValueError(f"argument 'method': expected one of {_METHODS}, got {method!r}")
+        if admissible is not None and not callable(admissible):
+            raise TypeError("argument 'admissible': expected a callable or None")
+        self.admissible = admissible
         self.state_grid, self.action_grid = state_grid, action_grid
         self.state_order, self.action_order = tuple(state_order), tuple(action_order)
         self.state_grid_tt = Grid(tuple(state_grid.axes[i] for i in self.state_order))
@@ -124,11 +133,11 @@ class PolicyRuntime:
 
     @classmethod
     def from_solution(cls, solution: Any, *, projection: Any = None,
-                      method: str = "auto") -> PolicyRuntime:
+                      method: str = "auto", admissible: Any = None) -> PolicyRuntime:
         """The runtime of a :class:`ttdp.dp.Solution` in memory (no file round trip)."""
         return cls(list(solution.A.cores), solution.state_grid, solution.action_grid,
                    solution.state_order, solution.action_order, projection=projection,
-                   method=method, ttgo=solution.config.ttgo)
+                   method=method, ttgo=solution.config.ttgo, admissible=admissible)
 
     def _contract_actions(self) -> torch.Tensor:
         ns = self.n_state
@@ -190,7 +199,7 @@ class PolicyRuntime:
         Returns:
             ``(m,)`` NumPy array of the action in natural order (a fresh copy).
         """
-        if self.method != "exact":
+        if self.method != "exact" or self.admissible is not None:
             t = torch.as_tensor(finite_floats(state, self.n_state), dtype=dtype)
             return self.act_batch(t.unsqueeze(0))[0].numpy()
         x = project_values(self.projection, finite_floats(state, self.n_state))
@@ -209,7 +218,7 @@ class PolicyRuntime:
         """
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
         if states.shape[0] <= _SCALAR_MAX and states.device.type == "cpu" and (
-                self.method == "exact"):
+                self.method == "exact") and self.admissible is None:
             # a few states: the scalar path's fixed cost is ~10x below the batch path's
             rows = [self.act_one(r, states.dtype) for r in states.tolist()]
             out = torch.from_numpy(np.stack(rows)) if rows else torch.empty(0, self.n_action)
@@ -218,7 +227,28 @@ class PolicyRuntime:
         if self.method == "ttgo":
             return self._act_ttgo(x)
         tab = self._tables(x.device, x.dtype)
-        return tab.table[tab.best(x)]
+        acts = tab.table[tab.best(x)]
+        if self.admissible is not None:
+            acts = self._enforce(states, x, acts, tab)
+        return acts
+
+    def _enforce(self, states: torch.Tensor, x: torch.Tensor, acts: torch.Tensor,
+                 tab: BatchTables) -> torch.Tensor:
+        """Rows whose action is not admissible: the best admissible action instead."""
+        ok = self.admissible(states, acts)
+        if bool(ok.all()):
+            return acts
+        bad = (~ok).nonzero().squeeze(1)
+        p = tab.table.shape[0]
+        k = bad.numel()
+        val = tab.vectors(x[bad]) @ tab.matrix  # (k, P)
+        adm = self.admissible(states[bad].repeat_interleave(p, 0), tab.table.repeat(k, 1))
+        adm = adm.view(k, p)
+        best = val.masked_fill(~adm, -float("inf")).argmax(dim=1)
+        has = adm.any(dim=1)
+        acts = acts.clone()
+        acts[bad[has]] = tab.table[best[has]]
+        return acts
 
     def act(self, states: Any) -> Any:
         """Actions for one state or a batch.
@@ -232,7 +262,8 @@ class PolicyRuntime:
             ``states``) for tensor input, else a NumPy array.
         """
         if isinstance(states, torch.Tensor):
-            if states.ndim == 1 and states.device.type == "cpu" and self.method == "exact":
+            if (states.ndim == 1 and states.device.type == "cpu" and self.method == "exact"
+                    and self.admissible is None):
                 check_tensor("states", states, (self.n_state,), floating=True)
                 out = torch.from_numpy(self.act_one(states.tolist(), states.dtype))
                 return out if out.dtype == states.dtype else out.to(states.dtype)
@@ -243,8 +274,10 @@ class PolicyRuntime:
         if arr.dtype != np.float32:
             arr = arr.astype(np.float64)
         dtype = torch.float32 if arr.dtype == np.float32 else torch.float64
-        if arr.ndim == 1:
+        if arr.ndim == 1 and self.admissible is None:
             return self.act_one(arr.tolist(), dtype)
+        if arr.ndim == 1:
+            return self.act_batch(torch.from_numpy(np.ascontiguousarray(arr[None])))[0].numpy()
         return self.act_batch(torch.from_numpy(np.ascontiguousarray(arr))).numpy()
 
     __call__ = act

@@ -143,9 +143,15 @@ def make_grids(
     return PusherSliderGrids(name, state, action)
 
 
-PAPER_GRID = make_grids("paper", n_block=200, n_theta=200, n_px=200, n_py=200, n_vn=50, n_vt=50)
-"""The paper's sizes: 200 nodes per continuous state axis, 50 per continuous action axis.
-With 50 nodes on ``[-0.1, 0.1]`` the ``v_t`` axis has no node at 0 (as in the paper)."""
+PAPER_GRID = make_grids(
+    "paper", n_block=201, n_theta=200, n_px=8, n_py=200, n_vn=50, n_vt=50, block_margin=0.12,
+)
+"""The paper's sizes: 200 nodes on ``s_theta`` and ``p_y``, 201 on ``s_x, s_y`` (uniform over
+the domain and a 12 cm margin, 6.2 mm apart; the odd count puts a node on the target), 50 per
+continuous action axis (``v_t`` then has no node at 0, as in the paper). ``p_x`` keeps the
+8 nodes of ``quick`` (5 mm, two Euler steps of the fastest approach): it only changes in free
+motion, and with 200 nodes its contact node (where the pushing happens) held 1/200 of the grid,
+a slice the value crosses could not see (0 % success at iterations 5-25)."""
 
 QUICK_GRID = make_grids(
     "quick", n_block=63, n_theta=48, n_px=8, n_py=17, n_vn=11, n_vt=11,

@@ -13,7 +13,7 @@ from .grids import PusherSliderGrids
 from .params import PAPER, PusherSliderParams
 from .reward import reward
 
-__all__ = ["DISCOUNT", "make_problem", "exits"]
+__all__ = ["DISCOUNT", "make_problem", "exits", "grid_params"]
 
 DISCOUNT = 0.99
 """Per-step discount of the authors' code (spec section 6)."""
@@ -32,8 +32,9 @@ def _project(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return project(states, params, validate=False)
 
 
-def _grid_params(grids: PusherSliderGrids, params: PusherSliderParams) -> PusherSliderParams:
-    """``params`` with the block domain widened to the extent of the grid (its margin)."""
+def grid_params(grids: PusherSliderGrids, params: PusherSliderParams) -> PusherSliderParams:
+    """``params`` with the block domain widened to the extent of the grid (its margin): the
+    domain the DP's projection clamps to (the evaluation domain stays that of ``params``)."""
     sx, sy = grids.state.axes[0], grids.state.axes[1]
     return replace(params, s_x_bounds=(sx.lo, sx.hi), s_y_bounds=(sy.lo, sy.hi))
 
@@ -87,7 +88,7 @@ def make_problem(
         reward=partial(_reward, params=params),
         gamma=gamma,
         dt=params.dt,
-        project=partial(_project, params=_grid_params(grids, params)),
+        project=partial(_project, params=grid_params(grids, params)),
         params=params,
         state_order=state_order,
         exits=partial(exits, params=params),
