@@ -122,6 +122,8 @@ def test_rank_one_exact_with_k1(seed):
     assert torch.allclose(res.values, best, atol=1e-12, rtol=0)
     # For a non-negative rank-1 TT every marginal transform ranks prefixes exactly.
     tt_pos = random_tt(X_SIZES + [9, 7, 5, 4], X_KINDS + ["u", "d", "p", "u"], 1, g, nonneg=True)
+    # Its own points: its discrete state axis has other values than tt's.
+    x = random_points(tt_pos.grid[:3], 30, g)
     best = brute_force(tt_pos, x).max(1).values
     for transform in ("square", "shift", "bound"):
         res = argmax(tt_pos, x, TTGOConfig(k=1, tail=1, transform=transform))

@@ -115,9 +115,13 @@ def test_discrete_exact_lookup():
     x = torch.tensor([5.0, 2.0, -1.0], dtype=torch.float64)
     i0, i1, w = a.locate(x, "raise")
     assert i0.tolist() == [2, 0, 1] and torch.equal(i0, i1) and float(w.abs().max()) == 0.0
-    assert a.nearest_index(torch.tensor([4.0])).tolist() == [2]  # clamp -> nearest
-    with pytest.raises(ValueError, match="face.*not one of"):
-        a.locate(torch.tensor([4.0], dtype=torch.float64), "raise")
+    # A value that is not a choice is never snapped to the nearest one, in either mode.
+    for mode in ("clamp", "raise"):
+        with pytest.raises(ValueError, match="face.*4.0 is not one of"):
+            a.locate(torch.tensor([4.0], dtype=torch.float64), mode)
+        with pytest.raises(ValueError, match="face.*not one of"):
+            a.nearest_index(torch.tensor([5.0, 4.5]), mode)
+    assert a.nearest_index(torch.tensor([5.0 + 1e-9, -1.0])).tolist() == [2, 1]  # round-off ok
 
 
 @pytest.mark.parametrize(

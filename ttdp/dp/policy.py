@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from .._validate import check_tensor
+from .._validate import check_int, check_tensor
 from ..optim import Prepared, argmax, prepare
 from ..tt.tensor import TT
 from .problem import ProjectFn
@@ -28,10 +28,20 @@ class Policy:
         project: optional ``project(states (N, n)) -> (N, n)`` (natural order) applied before
             the lookup; without it, states outside the grid are clamped and angles wrapped by
             the interpolation itself.
+        max_batch: most states searched at once (memory bound of :meth:`act` and
+            :meth:`advantage`; default the solution's ``config.max_batch``).
+
+    States whose discrete coordinates (e.g. the pusher's face) are not choices of the state grid
+    are rejected with ``ValueError``; continuous coordinates outside the grid are clamped.
     """
 
     def __init__(
-        self, solution: Solution, *, ttgo: Any = None, project: ProjectFn | None = None
+        self,
+        solution: Solution,
+        *,
+        ttgo: Any = None,
+        project: ProjectFn | None = None,
+        max_batch: int | None = None,
     ) -> None:
         if not isinstance(solution, Solution):
             got = type(solution).__name__
@@ -39,7 +49,11 @@ class Policy:
         self.solution = solution
         self.ttgo = ttgo if ttgo is not None else solution.config.ttgo
         self.project = project
+        mb = solution.config.max_batch if max_batch is None else max_batch
+        self.max_batch = check_int("max_batch", mb, minimum=1)
         self.state_order = list(solution.state_order)
+        self._state_grid = solution.state_grid
+        self._action_grid = solution.action_grid
         inv = [0] * len(solution.action_order)
         for j, i in enumerate(solution.action_order):
             inv[i] = j
@@ -91,11 +105,19 @@ class Policy:
         single = isinstance(states, torch.Tensor) and states.ndim == 1
         x = states.unsqueeze(0) if single else states
         check_tensor("states", x, (None, self.n_state), floating=True, finite=True)
-        if self.project is not None:
-            x = self.project(x)
-        res = argmax(self._prepare(x.device, x.dtype), x[:, self.state_order])
-        acts = res.actions.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
-        return acts[0] if single else acts
+        self._state_grid.check_discrete("states", x)
+        prep = self._prepare(x.device, x.dtype)
+        out = torch.empty(x.shape[0], self.n_action, dtype=x.dtype, device=x.device)
+        # Chunks of max_batch bound the search's working memory (it is many times the input's).
+        for s in range(0, x.shape[0], self.max_batch):
+            xs = x[s : s + self.max_batch]
+            if self.project is not None:
+                xs = self.project(xs)
+            res = argmax(prep, xs[:, self.state_order])
+            out[s : s + self.max_batch] = res.actions.to(device=x.device, dtype=x.dtype)[
+                :, self._action_inv
+            ]
+        return out[0] if single else out
 
     __call__ = act
 
@@ -105,7 +127,9 @@ class Policy:
 
         check_tensor("states", states, (None, self.n_state), floating=True)
         check_tensor("actions", actions, (states.shape[0], self.n_action), floating=True)
+        self._state_grid.check_discrete("states", states)
+        self._action_grid.check_discrete("actions", actions)
         a = self._advantage(states.device, states.dtype)
         order_a = list(self.solution.action_order)
         pts = torch.cat([states[:, self.state_order], actions[:, order_a]], dim=1)
-        return eval_points(a, pts, out_of_range="clamp")
+        return eval_points(a, pts, out_of_range="clamp", max_batch=self.max_batch)

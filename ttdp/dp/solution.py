@@ -83,12 +83,14 @@ class Solution:
         """``V`` interpolated at states.
 
         Args:
-            states: ``(N, n)`` float, natural order.
+            states: ``(N, n)`` float, natural order; discrete coordinates must be choices of
+                the state grid (else ``ValueError``), continuous ones are clamped to it.
 
         Returns:
             ``(N,)``, dtype and device of ``V``.
         """
         check_tensor("states", states, (None, len(self.state_order)), floating=True)
+        self.state_grid.check_discrete("states", states)
         x = states[:, list(self.state_order)].to(device=self.V.device, dtype=self.V.dtype)
         return eval_points(self.V, x, out_of_range="clamp", max_batch=self.config.max_batch)
 

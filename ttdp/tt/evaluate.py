@@ -95,10 +95,15 @@ def eval_points(
         points: ``(N, d)`` float, in grid units (discrete axes carry their values).
         grid: grid to use (default ``tt.grid``).
         out_of_range: ``"clamp"`` (constant extrapolation) or ``"raise"``.
-        max_batch: most points contracted at once.
+        max_batch: most points located and contracted at once: the working memory beyond the
+            ``(N,)`` result is ``O(max_batch * (d + r))``.
 
     Returns:
         ``(N,)`` tensor, dtype and device of ``tt``.
+
+    Raises:
+        ValueError: NaN, a value outside the grid with ``"raise"``, or a value on a discrete
+            axis that is not one of its choices (in both modes).
     """
     grid = grid if grid is not None else tt.grid
     if grid is None:
@@ -111,9 +116,15 @@ def eval_points(
     check_int("max_batch", max_batch, minimum=1)
     # Locate in the wider of the two dtypes: float32 points on a float64 TT would otherwise get
     # float32 interpolation weights (errors ~1e-7 * x / h, large on fine grids).
-    points = points.to(device=tt.device, dtype=torch.promote_types(points.dtype, tt.dtype))
-    # Partners nxt[i0] equal locate's i1 (tested); discrete axes are looked up exactly.
-    i0, _, w = grid.locate(points, out_of_range)
-    w = w.to(tt.dtype)
+    wide = torch.promote_types(points.dtype, tt.dtype)
     nxt = [next_index(a, tt.device) for a in grid.axes]
-    return _contract(tt, nxt, i0, w, _chunk(tt, max_batch))
+    n = points.shape[0]
+    out = torch.empty(n, dtype=tt.dtype, device=tt.device)
+    # Locate and contract max_batch points at a time: the (N, d) index and weight arrays of all
+    # points at once would take several times the input's memory.
+    for s in range(0, max(n, 1), max_batch):
+        p = points[s : s + max_batch].to(device=tt.device, dtype=wide)
+        # Partners nxt[i0] equal locate's i1 (tested); discrete axes are looked up exactly.
+        i0, _, w = grid.locate(p, out_of_range)
+        out[s : s + max_batch] = _contract(tt, nxt, i0, w.to(tt.dtype), _chunk(tt, max_batch))
+    return out

@@ -181,11 +181,19 @@ class Axis:
         """Node values at integer indices ``idx`` (any shape, long) -> same shape, float."""
         return self.node_tensor(device=idx.device, dtype=dtype)[idx]
 
-    def nearest_index(self, x: torch.Tensor, out_of_range: OutOfRange = "clamp") -> torch.Tensor:
+    def nearest_index(
+        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp", *, label: str | None = None
+    ) -> torch.Tensor:
         """Index of the nearest node for values ``x`` (any shape, float) -> long, same shape.
 
-        For a discrete axis with ``out_of_range="raise"``, a value that is not one of the choices
-        (within 1e-6 relative) raises ``ValueError``.
+        On a discrete axis a value that is not one of the choices (within 1e-6 relative) raises
+        ``ValueError`` in both modes: ``"clamp"`` only projects continuous values onto the range,
+        and snapping e.g. face 1.5 to face 1 would be a silent wrong answer.
+
+        Args:
+            x: values.
+            out_of_range: ``"clamp"`` or ``"raise"`` (continuous axes, see :meth:`locate`).
+            label: what to call the input in an error (e.g. ``"argument 'states', column 5"``).
         """
         _check_mode(out_of_range)
         if not self.is_discrete:
@@ -194,19 +202,22 @@ class Axis:
         nodes = self.node_tensor(device=x.device, dtype=x.dtype)
         dist = (x.unsqueeze(-1) - nodes).abs()
         d, idx = dist.min(dim=-1)
-        if out_of_range == "raise":
-            tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
-            bad = d > tol
-            if bool(bad.any()):
-                v = x[bad].flatten()[0].item()
-                raise ValueError(
-                    f"axis '{self.name or '?'}': value {v} is not one of the discrete choices "
-                    f"{self.nodes}"
-                )
+        tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
+        # NaN distances compare False: catch them explicitly.
+        bad = (d > tol) | torch.isnan(d)
+        if bool(bad.any()):
+            pos = bad.nonzero()[0]
+            v = x[tuple(pos.tolist())].item()
+            axis = f"axis '{self.name or '?'}'"
+            where = f"{label} ({axis})" if label else axis
+            row = f" at row {int(pos[0])}" if label and x.ndim >= 1 else ""
+            raise ValueError(
+                f"{where}: value {v}{row} is not one of the discrete choices {self.nodes}"
+            )
         return idx
 
     def locate(
-        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp", *, label: str | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Neighbour indices and weight for linear interpolation at values ``x``.
 
@@ -218,12 +229,13 @@ class Axis:
 
         Returns:
             ``(i0, i1, w)``: long, long, float (dtype of ``x``), each the shape of ``x``, with
-            ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the nearest choice with
-            ``i1 = i0`` and ``w = 0``.
+            ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the index of the choice with
+            ``i1 = i0`` and ``w = 0``; a value that is not a choice raises ``ValueError`` (named
+            by ``label``, see :meth:`nearest_index`).
         """
         _check_mode(out_of_range)
         if self.is_discrete:
-            idx = self.nearest_index(x, out_of_range)
+            idx = self.nearest_index(x, out_of_range, label=label)
             return idx, idx, torch.zeros_like(x)
         n = self.n
         lo = self.nodes[0]
@@ -361,24 +373,30 @@ class Grid:
         return torch.stack(cols, dim=1) if cols else indices.to(dtype or _DEFAULT_DTYPE)
 
     def locate(
-        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp", *, name: str = "points"
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Interpolation neighbours for points.
 
         Args:
             points: ``(N, d)`` float (discrete axes carry their values).
             out_of_range: ``"clamp"`` or ``"raise"`` (see :meth:`Axis.locate`).
+            name: argument name used in error messages.
 
         Returns:
             ``(i0, i1, w)`` each ``(N, d)``: long, long, float (dtype of ``points``).
+
+        Raises:
+            ValueError: NaN, a value outside the range with ``"raise"``, or (in both modes) a
+                value on a discrete axis that is not one of its choices.
         """
-        self._check_width("points", points)
+        self._check_width(name, points)
         if not points.is_floating_point():
-            raise TypeError(f"argument 'points': expected a floating tensor, got {points.dtype}")
+            raise TypeError(f"argument '{name}': expected a floating tensor, got {points.dtype}")
         if bool(torch.isnan(points).any()):
             bad = torch.isnan(points).nonzero()[0].tolist()
-            raise ValueError(f"argument 'points': NaN at row {bad[0]}, axis {bad[1]}")
-        out = [a.locate(points[:, k], out_of_range) for k, a in enumerate(self.axes)]
+            raise ValueError(f"argument '{name}': NaN at row {bad[0]}, axis {bad[1]}")
+        out = [a.locate(points[:, k], out_of_range, label=f"argument '{name}', column {k}")
+               for k, a in enumerate(self.axes)]
         return (
             torch.stack([o[0] for o in out], 1),
             torch.stack([o[1] for o in out], 1),
@@ -386,13 +404,31 @@ class Grid:
         )
 
     def nearest_indices(
-        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp", *, name: str = "points"
     ) -> torch.Tensor:
-        """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes."""
-        self._check_width("points", points)
+        """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes (discrete
+        values must be choices, see :meth:`Axis.nearest_index`)."""
+        self._check_width(name, points)
         return torch.stack(
-            [a.nearest_index(points[:, k], out_of_range) for k, a in enumerate(self.axes)], 1
+            [a.nearest_index(points[:, k], out_of_range, label=f"argument '{name}', column {k}")
+             for k, a in enumerate(self.axes)], 1
         )
+
+    def check_discrete(self, name: str, points: torch.Tensor) -> torch.Tensor:
+        """Raise ``ValueError`` unless every discrete column of ``points`` holds a choice.
+
+        Args:
+            name: argument name for the message (names the column, axis, row and value).
+            points: ``(N, d)`` float, one column per axis of this grid.
+
+        Returns:
+            ``points`` unchanged.
+        """
+        self._check_width(name, points)
+        for k, a in enumerate(self.axes):
+            if a.is_discrete:
+                a.nearest_index(points[:, k], label=f"argument '{name}', column {k}")
+        return points
 
     def random_indices(
         self,
