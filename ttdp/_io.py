@@ -8,12 +8,24 @@ light callers (the CLI) stay fast.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
+import re
 import secrets
 from collections.abc import Callable
 from typing import IO, Any
 
-__all__ = ["atomic_save", "atomic_write_text"]
+__all__ = [
+    "atomic_save",
+    "atomic_write_text",
+    "content_hash",
+    "first_line",
+    "remove_stale_temp_files",
+    "HASH_KEY",
+]
+
+HASH_KEY = "sha256"
+"""Entry of a saved dict holding :func:`content_hash` of the other entries."""
 
 PathLike = str | os.PathLike
 
@@ -82,3 +94,108 @@ def atomic_write_text(text: str, path: PathLike, *, encoding: str = "utf-8") -> 
         raise TypeError(f"argument 'text': expected a str, got {type(text).__name__}")
     data = text.encode(encoding)
     _atomic_write(path, lambda f: f.write(data))
+
+
+def first_line(exc: BaseException | str) -> str:
+    """The first non-empty line of an exception message (torch's loader errors run to pages)."""
+    text = str(exc)
+    for line in text.splitlines():
+        if line.strip():
+            return line.strip()
+    return type(exc).__name__ if isinstance(exc, BaseException) else ""
+
+
+def _feed(h: Any, obj: Any) -> None:
+    # Type tags and lengths make the encoding unambiguous: no two different values hash alike
+    # by concatenation (e.g. ["ab"] vs ["a", "b"]).
+    import torch
+
+    if obj is None:
+        h.update(b"N")
+    elif isinstance(obj, bool):
+        h.update(b"T" if obj else b"F")
+    elif isinstance(obj, int):
+        s = str(obj).encode()
+        h.update(b"i%d:" % len(s) + s)
+    elif isinstance(obj, float):
+        s = repr(obj).encode()  # repr round-trips every float exactly
+        h.update(b"f%d:" % len(s) + s)
+    elif isinstance(obj, str):
+        s = obj.encode("utf-8", "surrogatepass")
+        h.update(b"s%d:" % len(s) + s)
+    elif isinstance(obj, bytes):
+        h.update(b"b%d:" % len(obj) + obj)
+    elif isinstance(obj, (list, tuple)):
+        h.update(b"l%d:" % len(obj))
+        for v in obj:
+            _feed(h, v)
+    elif isinstance(obj, dict):
+        h.update(b"d%d:" % len(obj))
+        for k in sorted(obj, key=repr):
+            _feed(h, k)
+            _feed(h, obj[k])
+    elif isinstance(obj, torch.Tensor):
+        t = obj.detach().to("cpu").reshape(-1).contiguous()
+        head = f"{t.dtype}:{tuple(obj.shape)}".encode()
+        h.update(b"t%d:" % len(head) + head)
+        h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    else:
+        raise TypeError(f"content_hash: cannot hash a {type(obj).__name__}")
+
+
+def content_hash(obj: Any) -> str:
+    """SHA-256 (hex) of a nested structure of dicts, lists, tuples, tensors, str and numbers.
+
+    Tensors count by dtype, shape and bytes; dict entries in key order. The hash of a saved
+    dict, stored in it under :data:`HASH_KEY`, lets a loader prove that what it read is what was
+    written (a flipped byte that still unpickles would otherwise load as other numbers).
+    """
+    h = hashlib.sha256()
+    _feed(h, obj)
+    return h.hexdigest()
+
+
+_TEMP_RE = re.compile(r"^\.(?P<base>.+)\.(?P<pid>\d+)\.[0-9a-f]{8}\.tmp$")
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # exists (another user's) or cannot tell: keep its file
+    return True
+
+
+def remove_stale_temp_files(directory: PathLike, bases: tuple[str, ...] | None = None) -> list[str]:
+    """Delete temp files that interrupted atomic writes (e.g. ``kill -9``) left in ``directory``.
+
+    Only files named like this module's temp files (``.<base>.<pid>.<hex8>.tmp``) whose writing
+    process no longer runs are removed, so a concurrent writer keeps its file.
+
+    Args:
+        directory: the directory to clean (nothing happens if it does not exist).
+        bases: if given, only temp files of these target names (e.g. ``("run.json",)``).
+
+    Returns:
+        Names of the removed files.
+    """
+    d = os.fspath(directory)
+    try:
+        names = os.listdir(d)
+    except OSError:
+        return []
+    removed = []
+    for name in names:
+        m = _TEMP_RE.match(name)
+        if m is None or (bases is not None and m["base"] not in bases):
+            continue
+        if _pid_alive(int(m["pid"])):
+            continue
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(d, name))
+            removed.append(name)
+    return sorted(removed)

@@ -113,6 +113,7 @@ def test_config_fields_added_later_take_their_defaults(tmp_path):
     solve(problem(), CFG.replace(max_iterations=1), checkpoint=path)
     state = torch.load(path, weights_only=True)
     del state["config"]["retry_factor"]
+    del state["sha256"]  # files of that age carry no content hash either
     torch.save(state, path)
     assert solve(problem(), CFG.replace(max_iterations=2), resume=path).iterations == 2
     with pytest.raises(ConfigMismatch, match="retry_factor"):

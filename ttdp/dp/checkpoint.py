@@ -7,7 +7,11 @@ lists, dicts, strings and numbers, so it loads with ``torch.load(weights_only=Tr
     {"format": "ttdp.dp", "version": 1, "kind": "checkpoint" | "solution",
      "iteration": k, "V": to_state(V), "A": to_state(A), "config": SolverConfig.to_dict(),
      "problem": Problem.identity(), "fingerprint": str, "history": [record dicts],
-     "rng_state": uint8 tensor, "stop_reason": str | None}
+     "rng_state": uint8 tensor, "stop_reason": str | None, "sha256": "<hex>"}
+
+``sha256`` is :func:`ttdp._io.content_hash` of all other entries, checked on load: a corrupt
+byte that still unpickles fails with a one-line :class:`CheckpointError` instead of loading other
+numbers. Files written before the hash existed have no such entry and still load, unverified.
 
 A solution file is a checkpoint of the final iterate with its stop reason, so a policy can be
 loaded from either.
@@ -20,7 +24,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .._io import atomic_save
+from .._io import HASH_KEY, atomic_save, content_hash, first_line
 from ..tt.io import TTFileError, from_state, to_state
 from ..tt.tensor import TT
 from .config import SolverConfig
@@ -96,6 +100,7 @@ def save_checkpoint(ckpt: Checkpoint, path: PathLike) -> None:
         "rng_state": ckpt.rng_state.clone() if ckpt.rng_state is not None else None,
         "stop_reason": ckpt.stop_reason.value if ckpt.stop_reason is not None else None,
     }
+    state[HASH_KEY] = content_hash(state)
     atomic_save(state, path)
 
 
@@ -120,7 +125,17 @@ def load_checkpoint(
     try:
         state = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for truncated or foreign files
-        raise CheckpointError(f"checkpoint '{p}': cannot be read ({e})") from e
+        raise CheckpointError(f"checkpoint '{p}': cannot be read ({first_line(e)})") from e
+    if isinstance(state, dict) and HASH_KEY in state:
+        stored = state.pop(HASH_KEY)
+        try:
+            ok = stored == content_hash(state)
+        except TypeError:  # an entry of a type no ttdp file holds
+            ok = False
+        if not ok:
+            raise CheckpointError(
+                f"checkpoint '{p}': corrupt (content does not match its stored sha256 hash)"
+            )
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         got = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(f"checkpoint '{p}': not a ttdp solver file (format {got!r})")
@@ -138,20 +153,20 @@ def load_checkpoint(
         a = from_state(state["A"], device=device, dtype=dtype)
         history = [IterationRecord.from_dict(d) for d in state["history"]]
         stop = StopReason(state["stop_reason"]) if state.get("stop_reason") else None
+        return Checkpoint(
+            iteration=int(state["iteration"]),
+            V=v,
+            A=a,
+            config=dict(state["config"]),
+            problem=dict(state["problem"]),
+            fingerprint=str(state["fingerprint"]),
+            history=history,
+            rng_state=state.get("rng_state"),
+            stop_reason=stop,
+            kind=str(state["kind"]),
+        )
     except (TTFileError, KeyError, TypeError, ValueError) as e:
-        raise CheckpointError(f"checkpoint '{p}': corrupt content ({e})") from e
-    return Checkpoint(
-        iteration=int(state["iteration"]),
-        V=v,
-        A=a,
-        config=dict(state["config"]),
-        problem=dict(state["problem"]),
-        fingerprint=str(state["fingerprint"]),
-        history=history,
-        rng_state=state.get("rng_state"),
-        stop_reason=stop,
-        kind=str(state["kind"]),
-    )
+        raise CheckpointError(f"checkpoint '{p}': corrupt content ({first_line(e)})") from e
 
 
 def check_compatible(

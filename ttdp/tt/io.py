@@ -5,7 +5,11 @@ The file holds only tensors, lists, dicts, strings and numbers, so it loads with
 
     {"format": "ttdp.tt", "version": 1, "shape": [n_1, ...], "ranks": [1, r_1, ..., 1],
      "dtype": "float64", "cores": [tensor (r, n, r'), ...], "grid": Grid.to_dict() | None,
-     "metadata": "<JSON text>"}
+     "metadata": "<JSON text>", "sha256": "<hex>"}
+
+``sha256`` is :func:`ttdp._io.content_hash` of all other entries; :func:`load` recomputes it and
+rejects a file whose content differs (a corrupt byte that still unpickles). Files written before
+the hash existed have no such entry and still load, unverified.
 
 :func:`to_state` / :func:`from_state` give the same dict (without metadata) for embedding a TT
 inside another file, e.g. a solver checkpoint.
@@ -19,7 +23,7 @@ from typing import Any
 
 import torch
 
-from .._io import atomic_save
+from .._io import HASH_KEY, atomic_save, content_hash, first_line
 from .grid import Grid
 from .tensor import TT
 
@@ -148,9 +152,17 @@ def _read(path: PathLike) -> tuple[dict[str, Any], str]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # corrupt input raises many types (RuntimeError, EOFError, ...)
-        raise _fail(where, f"unreadable or corrupt ({type(e).__name__}: {e})") from e
+        raise _fail(where, f"unreadable or corrupt ({type(e).__name__}: {first_line(e)})") from e
     if not isinstance(state, dict):
         raise _fail(where, f"not a ttdp TT file (holds a {type(state).__name__})")
+    if HASH_KEY in state:
+        stored = state.pop(HASH_KEY)
+        try:
+            ok = stored == content_hash(state)
+        except TypeError:  # an entry of a type no ttdp file holds
+            ok = False
+        if not ok:
+            raise _fail(where, "corrupt: content does not match its stored sha256 hash")
     return state, where
 
 
@@ -176,6 +188,7 @@ def save(tt: TT, path: PathLike, *, metadata: dict[str, Any] | None = None) -> N
     except (TypeError, ValueError) as e:
         raise TypeError(f"argument 'metadata': must be JSON-serializable ({e})") from e
     state["metadata"] = text
+    state[HASH_KEY] = content_hash(state)
     atomic_save(state, path)
 
 
