@@ -1,24 +1,45 @@
 """The ``ttdp`` command: train, evaluate, simulate, run the paper's experiments, benchmark.
 
 Torch and the library are imported inside the command handlers, so ``ttdp --help`` is fast.
-Exit codes: 0 success, 1 a run directory or file is missing or corrupt (one-line message),
-2 bad arguments.
+Exit codes: 0 success, 1 a run directory or file is missing or corrupt (or another failure),
+2 bad arguments; every error is one line ``ttdp: error: ...`` on stderr, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from collections.abc import Sequence
 
 PRESETS = ("tiny", "quick", "paper")
 DTYPES = ("float64", "float32")
+MAX_EPISODES = 100_000
+"""Largest ``--episodes`` / ``--eval-episodes`` (a million 50 s episodes would run for days)."""
+MAX_SECONDS = 3600.0
+"""Longest ``simulate --seconds``; equals ``ttdp.sim.rollout.MAX_EPISODE_SECONDS`` (not
+imported here so that ``--help`` does not import torch)."""
+MAX_SEED = 2**63 - 1
+
+
+class UsageError(Exception):
+    """A command-line argument has a value the command cannot use (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``ttdp: error: ...``, exit 2) instead of usage + error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        _err(f"{message} (see '{self.prog} --help')")
+        sys.exit(2)
 
 
 def _err(msg: str) -> None:
-    print(f"ttdp: error: {msg}", file=sys.stderr)
+    line = " ".join(str(msg).split())  # one line, whatever the message held
+    print(f"ttdp: error: {line}", file=sys.stderr)
 
 
 def _positive_int(text: str) -> int:
@@ -29,6 +50,62 @@ def _positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return v
+
+
+def _bounded_int(lo: int, hi: int, what: str = ""):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            v = None
+        if v is None or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer in [{lo}, {hi}]{what}, got {text!r}"
+            )
+        return v
+
+    return parse
+
+
+def _threads(text: str) -> int:
+    # torch aborts (segfault) when asked for absurd thread counts: allow up to the CPU count.
+    return _bounded_int(1, os.cpu_count() or 1, " (at most the CPU count)")(text)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _seconds(text: str) -> float:
+    v = _finite_float(text)
+    if not 0 < v <= MAX_SECONDS:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of seconds in (0, {MAX_SECONDS:g}], got {text!r}"
+        )
+    return v
+
+
+def _path(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return text
+
+
+def _file(suffix: str):
+    def parse(text: str) -> str:
+        _path(text)
+        if not text.lower().endswith(suffix) or len(os.path.basename(text)) <= len(suffix):
+            raise argparse.ArgumentTypeError(f"expected a file name ending in {suffix}, got "
+                                             f"{text!r}")
+        return text
+
+    return parse
 
 
 def _nonneg_int(text: str) -> int:
@@ -42,12 +119,12 @@ def _nonneg_int(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="ttdp",
         description="Tensor-train dynamic programming for hybrid robot control (planar pushing).",
     )
     ap.add_argument("--version", action="store_true", help="print the version and exit")
-    ap.add_argument("--threads", type=_positive_int, default=1,
+    ap.add_argument("--threads", type=_threads, default=1,
                     help="torch CPU threads (default 1: the work is many small kernels, and "
                          "extra threads mostly add contention)")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
@@ -55,7 +132,7 @@ def _parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train a policy by TT value iteration")
     t.add_argument("system", choices=["pusher"], help="the control problem")
     t.add_argument("--preset", choices=PRESETS, default="quick", help="training preset")
-    t.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory")
+    t.add_argument("--out", type=_path, required=True, metavar="RUN_DIR", help="run directory")
     t.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
     t.add_argument("--force", action="store_true",
                    help="replace a run already in RUN_DIR (its files are overwritten)")
@@ -65,36 +142,39 @@ def _parser() -> argparse.ArgumentParser:
                    help="override the preset's maximum number of iterations")
     t.add_argument("--eval-every", type=_nonneg_int, default=None,
                    help="periodic evaluation every N iterations (0: never)")
-    t.add_argument("--eval-episodes", type=_positive_int, default=None,
+    t.add_argument("--eval-episodes", type=_bounded_int(1, MAX_EPISODES), default=None,
                    help="episodes of the periodic evaluation")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
 
     e = sub.add_parser("evaluate", help="closed-loop success rates from seeded starts")
-    e.add_argument("run", metavar="RUN_DIR")
-    e.add_argument("--episodes", type=_positive_int, default=1000)
+    e.add_argument("run", type=_path, metavar="RUN_DIR")
+    e.add_argument("--episodes", type=_bounded_int(1, MAX_EPISODES), default=1000)
     e.add_argument("--set", dest="which", choices=["central", "full"], default="full")
-    e.add_argument("--seed", type=int, default=None,
+    e.add_argument("--seed", type=_bounded_int(0, MAX_SEED), default=None,
                    help="seed of the initial states (default: the set's fixed seed)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
 
     s = sub.add_parser("simulate", help="one closed-loop episode, drawn to PNG and/or GIF")
-    s.add_argument("run", metavar="RUN_DIR")
-    s.add_argument("--init", nargs=3, type=float, metavar=("X", "Y", "THETA"), required=True,
+    s.add_argument("run", type=_path, metavar="RUN_DIR")
+    s.add_argument("--init", nargs=3, type=_finite_float, metavar=("X", "Y", "THETA"),
+                   required=True,
                    help="initial block pose [m, m, rad]")
     s.add_argument("--weight", action="store_true", help="off-centre added weight (spec 7b)")
     s.add_argument("--disturb", action="store_true", help="mid-run disturbance (spec 7c)")
-    s.add_argument("--seconds", type=float, default=50.0, help="episode length [s]")
-    s.add_argument("--gif", default=None, help="write an animation here")
-    s.add_argument("--png", default=None, help="write a trajectory figure here")
+    s.add_argument("--seconds", type=_seconds, default=50.0,
+                   help=f"episode length [s], at most {MAX_SECONDS:g}")
+    s.add_argument("--gif", type=_file(".gif"), default=None, help="write an animation here")
+    s.add_argument("--png", type=_file(".png"), default=None,
+                   help="write a trajectory figure here")
     s.add_argument("--json", action="store_true", help="print one JSON object")
 
     x = sub.add_parser("experiments", help="the paper's results in simulation (report + figures)")
-    x.add_argument("run", metavar="RUN_DIR")
-    x.add_argument("--out", required=True, metavar="DIR")
-    x.add_argument("--episodes", type=_positive_int, default=1000)
+    x.add_argument("run", type=_path, metavar="RUN_DIR")
+    x.add_argument("--out", type=_path, required=True, metavar="DIR")
+    x.add_argument("--episodes", type=_bounded_int(1, MAX_EPISODES), default=1000)
 
     b = sub.add_parser("bench", help="time per iteration, policy latency and memory of a run")
-    b.add_argument("run", metavar="RUN_DIR", nargs="?", default=None,
+    b.add_argument("run", type=_path, metavar="RUN_DIR", nargs="?", default=None,
                    help="a trained run (default: train the tiny preset in a temporary dir)")
     b.add_argument("--json", action="store_true")
     return ap
@@ -120,7 +200,7 @@ def _cmd_train(a: argparse.Namespace) -> int:
     import dataclasses
 
     from .presets import get_train_preset
-    from .runs import read_history, read_run, train
+    from .runs import RunError, read_history, read_run, train
 
     preset = get_train_preset(a.preset)
     changes: dict = {}
@@ -128,10 +208,14 @@ def _cmd_train(a: argparse.Namespace) -> int:
         import torch
 
         try:
-            torch.empty(0, device=a.device)
-        except (RuntimeError, AssertionError) as exc:
-            _err(f"argument --device: {a.device!r} is not available ({str(exc).splitlines()[0]})")
-            return 2
+            # A real computation and copy back: 'meta' or a missing backend fail here, not
+            # minutes into training.
+            ok = float((torch.ones(1, device=a.device) + 1).cpu()) == 2.0
+        except Exception as exc:  # RuntimeError, AssertionError, NotImplementedError, ...
+            raise UsageError(f"argument --device: {a.device!r} is not usable "
+                             f"({_first_line(exc)})") from None
+        if not ok:
+            raise UsageError(f"argument --device: {a.device!r} computes wrong results")
         changes["device"] = a.device
     if a.dtype is not None:
         changes["dtype"] = a.dtype
@@ -145,7 +229,10 @@ def _cmd_train(a: argparse.Namespace) -> int:
         preset = dataclasses.replace(preset, eval_episodes=a.eval_episodes)
     done_before = 0
     if a.resume:
-        done_before = len(read_history(read_run(a.out))["iterations"])
+        try:  # only for the ETA; train() itself recovers a damaged history
+            done_before = len(read_history(read_run(a.out))["iterations"])
+        except RunError:
+            pass
     t_start = time.perf_counter()
 
     def on_it(rec, cap):
@@ -217,6 +304,11 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
     from .runs import load_policy
 
     policy, run = load_policy(a.run)
+    p = run.preset.params
+    (xlo, xhi), (ylo, yhi) = p.s_x_bounds, p.s_y_bounds
+    if not (xlo <= a.init[0] <= xhi and ylo <= a.init[1] <= yhi):
+        raise UsageError(f"argument --init: block position ({a.init[0]}, {a.init[1]}) is outside "
+                         f"the domain x in [{xlo}, {xhi}], y in [{ylo}, {yhi}] [m]")
     out = simulate_episode(policy, run.preset, tuple(a.init), weight=a.weight, disturb=a.disturb,
                            seconds=a.seconds, gif=a.gif, png=a.png)
     if a.json:
@@ -232,10 +324,12 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
 
 
 def _cmd_experiments(a: argparse.Namespace) -> int:
+    from ._io import remove_stale_temp_files
     from .experiments import run_experiments
     from .runs import load_policy
 
     policy, run = load_policy(a.run)
+    remove_stale_temp_files(a.out)  # left by a killed earlier run into the same directory
     report = run_experiments(policy, run, a.out, episodes=a.episodes)
     print(report.markdown)
     print(f"wrote {report.path}")
@@ -275,22 +369,44 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.command is None:
         ap.print_help()
         return 2
+    import warnings
+
     import torch
 
     from .runs import RunError
 
     torch.set_num_threads(a.threads)
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return _COMMANDS[a.command](a)
+    except UsageError as exc:
+        _err(str(exc))
+        return 2
     except RunError as exc:
         _err(str(exc))
         return 1
     except KeyboardInterrupt:
         _err("interrupted (the last finished iteration is in the checkpoint; use --resume)")
         return 130
-    except (ValueError, TypeError, OSError) as exc:
-        _err(f"{type(exc).__name__}: {exc}".splitlines()[0])
+    except MemoryError:
+        _err("out of memory (try fewer --episodes or a smaller preset)")
         return 1
+    except Exception as exc:  # the contract is one line and exit 1, never a traceback
+        _err(f"{type(exc).__name__}: {_first_line(exc)}")
+        return 1
+    finally:
+        warnings.showwarning = old_show
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[0] if lines else type(exc).__name__
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    text = " ".join(str(message).split())
+    print(f"ttdp: warning: {text}", file=sys.stderr)
 
 
 if __name__ == "__main__":

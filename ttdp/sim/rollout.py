@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
-from .._validate import check_int
+from .._validate import check_int, check_positive
 from ..systems.pusher_slider.dynamics import (
     ACTION_DIM,
     check_actions,
@@ -31,15 +31,34 @@ __all__ = [
     "RolloutResult",
     "rollout",
     "episode_steps",
+    "MAX_EPISODE_SECONDS",
 ]
 
 Policy = Callable[[torch.Tensor], torch.Tensor]
 """``policy(states (N, 6)) -> actions (N, 3)`` with ``[v_n, v_t, c_n]``."""
 
 
+MAX_EPISODE_SECONDS = 3600.0
+"""Longest episode :func:`episode_steps` accepts [s]: a recorded hour at dt = 0.025 s is
+144,000 states per episode; far longer requests are almost always unit mistakes."""
+
+
 def episode_steps(params: PusherSliderParams, seconds: float = 50.0) -> int:
-    """Steps of an evaluation episode: ``round(seconds / dt)`` (2000 at 0.025 s)."""
-    return int(round(seconds / params.dt))
+    """Steps of an evaluation episode: ``round(seconds / dt)`` (2000 at 0.025 s).
+
+    Args:
+        params: model parameters (``dt``).
+        seconds: episode length [s], finite, in ``(0, MAX_EPISODE_SECONDS]``.
+
+    Raises:
+        ValueError: ``seconds`` is not a finite number in that range.
+    """
+    v = check_positive("seconds", seconds)
+    if v > MAX_EPISODE_SECONDS:
+        raise ValueError(
+            f"argument 'seconds': expected at most {MAX_EPISODE_SECONDS:g} s, got {seconds!r}"
+        )
+    return int(round(v / params.dt))
 
 
 @dataclass(frozen=True)
@@ -132,6 +151,9 @@ def _run(
     switches = torch.zeros(n, dtype=torch.long, device=dev)
     returns = torch.zeros(n, dtype=dt_, device=dev)
     disturbed = minus1.clone()
+    # last_out as it was before the current state counted: a disturbance that replaces the
+    # state s_t must also replace s_t's contribution to it.
+    prev_last_out = minus1.clone()
     r0 = torch.linalg.vector_norm(x[:, :2], dim=1)
     half_step = minus1.clone()  # first step with ||s_xy|| <= fraction * ||s_xy_0|| (undisturbed)
     frac = scenario.trigger_fraction if scenario is not None else 0.5
@@ -141,15 +163,21 @@ def _run(
     for t in range(n_steps + 1):
         hit = (half_step < 0) & (torch.linalg.vector_norm(x[:, :2], dim=1) <= frac * r0)
         half_step = torch.where(hit & alive, torch.full_like(half_step, t), half_step)
-        if trigger_step is not None:
-            fire = (trigger_step == t) & alive
+        # A disturbance hits s_t before the action of step t, so only while steps remain.
+        if trigger_step is not None and t < n_steps:
+            fire = (trigger_step == t) & alive & ~done_success
             if bool(fire.any()):
                 x = disturb(x, params, scenario.q_dist, absolute=scenario.absolute, mask=fire)
                 disturbed = torch.where(fire, torch.full_like(disturbed, t), disturbed)
                 if record:
                     traj[-1] = x.clone()
                 inside = in_tolerance(x, criterion)
-                last_out = torch.where(fire & ~inside, torch.full_like(last_out, t), last_out)
+                stamp = torch.full_like(last_out, t)
+                last_out = torch.where(fire, torch.where(inside, prev_last_out, stamp), last_out)
+                # Thrown out of the domain: the episode ends at this very state.
+                out = fire & ~in_domain(x, params)
+                exit_step = torch.where(out, torch.full_like(exit_step, t), exit_step)
+                alive = alive & ~out
         if t == n_steps:
             break
         act = alive & ~done_success
@@ -170,6 +198,7 @@ def _run(
         exit_step = torch.where(out, torch.full_like(exit_step, t + 1), exit_step)
         alive = alive & ~out
         inside = in_tolerance(x, criterion)
+        prev_last_out = torch.where(act, last_out, prev_last_out)
         last_out = torch.where(act & ~inside, torch.full_like(last_out, t + 1), last_out)
         if stop_on_success:
             done_success = done_success | (act & inside & alive)
@@ -256,7 +285,10 @@ def rollout(
             stop_on_success=False, scenario=disturbance, trigger_step=None, reward_fn=False,
         )  # fmt: skip
         fallback = int(round(disturbance.fallback_time / params.dt))
-        trigger = torch.where(half >= 0, half, torch.full_like(half, fallback))
+        # Reached only at the last step (or never): fall back; a trigger at or past the end
+        # never fires (a disturbance of the final state would not be mid-run).
+        reached = (half >= 0) & (half < n_steps)
+        trigger = torch.where(reached, half, torch.full_like(half, fallback))
     res, _ = _run(
         policy, x0, params, n_steps, record=record, criterion=criterion,
         stop_on_success=stop_on_success, scenario=disturbance, trigger_step=trigger,
