@@ -9,14 +9,22 @@ import pytest
 
 from ttdp.cli import main
 
+TINY_ARGS = ["--preset", "tiny", "--iterations", "2", "--eval-every", "2", "--eval-episodes", "1"]
+
 
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory) -> Path:
-    """A 2-iteration run of the tiny preset (no periodic evaluation). Do not modify it."""
+    """A 2-iteration run of the tiny preset, evaluated (1 episode) after iteration 2; made with
+    :data:`TINY_ARGS`. Do not modify it."""
     out = tmp_path_factory.mktemp("rel") / "tiny"
-    assert main(["train", "pusher", "--preset", "tiny", "--out", str(out), "--iterations", "2",
-                 "--eval-every", "0", "--quiet"]) == 0
+    assert main(["train", "pusher", "--out", str(out), *TINY_ARGS, "--quiet"]) == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_args() -> list[str]:
+    """The ``ttdp train`` arguments :func:`tiny_run` was made with (after ``--out DIR``)."""
+    return list(TINY_ARGS)
 
 
 @pytest.fixture

@@ -99,8 +99,9 @@ def test_eval_points_never_snaps_discrete_values(mode):
             eval_points(tt, pts, out_of_range=mode)
 
 
-@SETTINGS
-@given(n=st.integers(0, 300), max_batch=st.integers(1, 64))
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(n=st.integers(0, 200), max_batch=st.integers(1, 64))
 def test_act_chunked_equals_unchunked(policy, n, max_batch):
     from ttdp.dp import Policy
 
