@@ -18,6 +18,7 @@ __all__ = ["Axis", "Grid", "OutOfRange"]
 
 OutOfRange = Literal["clamp", "raise"]
 _DEFAULT_DTYPE = torch.float64
+_CHECK_BLOCK = 2**16
 
 
 def _check_mode(out_of_range: object) -> None:
@@ -199,22 +200,35 @@ class Axis:
         if not self.is_discrete:
             i0, i1, w = self.locate(x, out_of_range)
             return torch.where(w > 0.5, i1, i0)
-        nodes = self.node_tensor(device=x.device, dtype=x.dtype)
-        dist = (x.unsqueeze(-1) - nodes).abs()
-        d, idx = dist.min(dim=-1)
-        tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
-        # NaN distances compare False: catch them explicitly.
-        bad = (d > tol) | torch.isnan(d)
+        idx, bad = self._match(x)
         if bool(bad.any()):
-            pos = bad.nonzero()[0]
-            v = x[tuple(pos.tolist())].item()
-            axis = f"axis '{self.name or '?'}'"
-            where = f"{label} ({axis})" if label else axis
-            row = f" at row {int(pos[0])}" if label and x.ndim >= 1 else ""
-            raise ValueError(
-                f"{where}: value {v}{row} is not one of the discrete choices {self.nodes}"
-            )
+            self._raise_off_choice(x, bad, label, 0)
         return idx
+
+    def _match(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Index of the matching choice and a mask of values matching none (discrete axis).
+
+        One pass per choice (axes hold a few), so the memory is a few arrays of ``x``'s size
+        rather than one per choice.
+        """
+        tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
+        idx = torch.zeros(x.shape, dtype=torch.long, device=x.device)
+        hit = torch.zeros(x.shape, dtype=torch.bool, device=x.device)
+        for k, v in enumerate(self.nodes):
+            m = (x - v).abs() <= tol  # NaN matches nothing
+            idx.masked_fill_(m & ~hit, k)
+            hit |= m
+        return idx, ~hit
+
+    def _raise_off_choice(
+        self, x: torch.Tensor, bad: torch.Tensor, label: str | None, row0: int
+    ) -> None:
+        pos = bad.nonzero()[0]
+        v = x[tuple(pos.tolist())].item()
+        axis = f"axis '{self.name or '?'}'"
+        where = f"{label} ({axis})" if label else axis
+        row = f" at row {row0 + int(pos[0])}" if label and x.ndim >= 1 else ""
+        raise ValueError(f"{where}: value {v}{row} is not one of the discrete choices {self.nodes}")
 
     def locate(
         self, x: torch.Tensor, out_of_range: OutOfRange = "clamp", *, label: str | None = None
@@ -426,8 +440,14 @@ class Grid:
         """
         self._check_width(name, points)
         for k, a in enumerate(self.axes):
-            if a.is_discrete:
-                a.nearest_index(points[:, k], label=f"argument '{name}', column {k}")
+            if not a.is_discrete:
+                continue
+            # In row blocks: the check's temporaries stay small whatever the batch size.
+            for s in range(0, points.shape[0], _CHECK_BLOCK):
+                col = points[s : s + _CHECK_BLOCK, k]
+                _, bad = a._match(col)
+                if bool(bad.any()):
+                    a._raise_off_choice(col, bad, f"argument '{name}', column {k}", s)
         return points
 
     def random_indices(
