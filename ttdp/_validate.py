@@ -15,6 +15,9 @@ __all__ = [
 ]
 
 
+_BLOCK_ROWS = 2**14
+
+
 def _shape_str(shape: Sequence[int | None]) -> str:
     return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
 
@@ -67,15 +70,25 @@ def check_finite(name: str, x: torch.Tensor, points: torch.Tensor | None = None)
         points: optional ``(N, d)`` inputs whose row ``i`` produced ``x[i]``; the message then
             names the offending point.
     """
-    if x.is_floating_point() and not bool(torch.isfinite(x).all()):
-        bad = (~torch.isfinite(x)).nonzero()[0]
-        where = tuple(int(i) for i in bad)
-        val = x[where].item()
-        msg = f"'{name}' contains a non-finite value {val} at index {where}"
-        if points is not None:
-            p = points[where[0]].tolist()
-            msg += f" (input point {p})"
-        raise ValueError(msg)
+    if not x.is_floating_point() or x.numel() == 0:
+        return x
+    # Any NaN or inf makes the sum non-finite, so a finite sum proves the tensor finite without
+    # torch.isfinite's temporaries (several times the input's size). A non-finite sum (or an
+    # overflow of large finite values) falls back to the exact check, in row blocks.
+    if bool(torch.isfinite(x.sum())):
+        return x
+    rows = x.reshape(1) if x.ndim == 0 else x
+    for s in range(0, rows.shape[0], _BLOCK_ROWS):
+        bad = ~torch.isfinite(rows[s : s + _BLOCK_ROWS])
+        if bool(bad.any()):
+            first = bad.nonzero()[0].tolist()
+            where = () if x.ndim == 0 else (s + first[0], *first[1:])
+            val = x[where].item()
+            msg = f"'{name}' contains a non-finite value {val} at index {where}"
+            if points is not None and where:
+                p = points[where[0]].tolist()
+                msg += f" (input point {p})"
+            raise ValueError(msg)
     return x
 
 
