@@ -19,6 +19,7 @@ __all__ = [
     "atomic_save",
     "atomic_write_text",
     "content_hash",
+    "verify_hash",
     "first_line",
     "remove_stale_temp_files",
     "HASH_KEY",
@@ -105,12 +106,21 @@ def first_line(exc: BaseException | str) -> str:
     return type(exc).__name__ if isinstance(exc, BaseException) else ""
 
 
-def _feed(h: Any, obj: Any) -> None:
+def _feed(h: Any, obj: Any, path: set[int]) -> None:
     # Type tags and lengths make the encoding unambiguous: no two different values hash alike
     # by concatenation (e.g. ["ab"] vs ["a", "b"]).
     import torch
 
-    if obj is None:
+    if isinstance(obj, (list, tuple, dict)):
+        # A corrupt pickle can make a container hold itself; no file of ours does.
+        if id(obj) in path:
+            raise ValueError("content_hash: the structure contains itself")
+        path.add(id(obj))
+        try:
+            _feed_container(h, obj, path)
+        finally:
+            path.discard(id(obj))
+    elif obj is None:
         h.update(b"N")
     elif isinstance(obj, bool):
         h.update(b"T" if obj else b"F")
@@ -125,15 +135,6 @@ def _feed(h: Any, obj: Any) -> None:
         h.update(b"s%d:" % len(s) + s)
     elif isinstance(obj, bytes):
         h.update(b"b%d:" % len(obj) + obj)
-    elif isinstance(obj, (list, tuple)):
-        h.update(b"l%d:" % len(obj))
-        for v in obj:
-            _feed(h, v)
-    elif isinstance(obj, dict):
-        h.update(b"d%d:" % len(obj))
-        for k in sorted(obj, key=repr):
-            _feed(h, k)
-            _feed(h, obj[k])
     elif isinstance(obj, torch.Tensor):
         t = obj.detach().to("cpu").reshape(-1).contiguous()
         head = f"{t.dtype}:{tuple(obj.shape)}".encode()
@@ -141,6 +142,34 @@ def _feed(h: Any, obj: Any) -> None:
         h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
     else:
         raise TypeError(f"content_hash: cannot hash a {type(obj).__name__}")
+
+
+def _feed_container(h: Any, obj: list | tuple | dict, path: set[int]) -> None:
+    if isinstance(obj, dict):
+        h.update(b"d%d:" % len(obj))
+        for k in sorted(obj, key=repr):
+            _feed(h, k, path)
+            _feed(h, obj[k], path)
+    else:
+        h.update(b"l%d:" % len(obj))
+        for v in obj:
+            _feed(h, v, path)
+
+
+def verify_hash(state: dict) -> bool:
+    """Pop :data:`HASH_KEY` from ``state`` and tell whether it matches the rest.
+
+    Returns True for a dict without the entry (written before hashes existed). Any failure to
+    hash (an entry of a type no ttdp file holds, a structure that contains itself) is a
+    mismatch.
+    """
+    if HASH_KEY not in state:
+        return True
+    stored = state.pop(HASH_KEY)
+    try:
+        return isinstance(stored, str) and stored == content_hash(state)
+    except (TypeError, ValueError, RecursionError):
+        return False
 
 
 def content_hash(obj: Any) -> str:
@@ -151,7 +180,7 @@ def content_hash(obj: Any) -> str:
     written (a flipped byte that still unpickles would otherwise load as other numbers).
     """
     h = hashlib.sha256()
-    _feed(h, obj)
+    _feed(h, obj, set())
     return h.hexdigest()
 
 

@@ -194,3 +194,21 @@ def test_failed_resume_leaves_run_json_alone(run_copy, capsys):
                  "--iterations", "5", "--quiet"]) == 1
     assert "corrupt checkpoint" in capsys.readouterr().err
     assert (run_copy / "run.json").read_bytes() == before
+
+
+def test_self_containing_structure_is_a_one_line_error(tiny_run, tmp_path):
+    """A corrupt pickle can build a list that holds itself (found by bench_corruption.py)."""
+    state = torch.load(tiny_run / "solution.pt", weights_only=True)
+    loop: list = []
+    loop.append(loop)
+    for drop_hash in (False, True):
+        s = dict(state, history=loop)
+        if drop_hash:
+            del s["sha256"]
+        path = tmp_path / f"loop{drop_hash}.pt"
+        torch.save(s, path)
+        with pytest.raises(CheckpointError) as e:
+            Solution.load(path)
+        assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="contains itself"):
+        content_hash({"a": loop})

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .._io import HASH_KEY, atomic_save, content_hash, first_line
-from ..tt.io import TTFileError, from_state, to_state
+from .._io import HASH_KEY, atomic_save, content_hash, first_line, verify_hash
+from ..tt.io import from_state, to_state
 from ..tt.tensor import TT
 from .config import SolverConfig
 from .history import IterationRecord, StopReason
@@ -119,6 +119,8 @@ def load_checkpoint(
     Raises:
         CheckpointError: missing file, unreadable, another format or version, corrupt TTs.
     """
+    if dtype is not None and (not isinstance(dtype, torch.dtype) or not dtype.is_floating_point):
+        raise TypeError(f"argument 'dtype': expected a floating torch.dtype, got {dtype!r}")
     p = os.fspath(path)
     if not os.path.isfile(p):
         raise CheckpointError(f"checkpoint '{p}': no such file")
@@ -126,16 +128,10 @@ def load_checkpoint(
         state = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for truncated or foreign files
         raise CheckpointError(f"checkpoint '{p}': cannot be read ({first_line(e)})") from e
-    if isinstance(state, dict) and HASH_KEY in state:
-        stored = state.pop(HASH_KEY)
-        try:
-            ok = stored == content_hash(state)
-        except TypeError:  # an entry of a type no ttdp file holds
-            ok = False
-        if not ok:
-            raise CheckpointError(
-                f"checkpoint '{p}': corrupt (content does not match its stored sha256 hash)"
-            )
+    if isinstance(state, dict) and not verify_hash(state):
+        raise CheckpointError(
+            f"checkpoint '{p}': corrupt (content does not match its stored sha256 hash)"
+        )
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         got = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(f"checkpoint '{p}': not a ttdp solver file (format {got!r})")
@@ -165,7 +161,7 @@ def load_checkpoint(
             stop_reason=stop,
             kind=str(state["kind"]),
         )
-    except (TTFileError, KeyError, TypeError, ValueError) as e:
+    except Exception as e:  # a corrupt file without a hash can fail anywhere in the parsing
         raise CheckpointError(f"checkpoint '{p}': corrupt content ({first_line(e)})") from e
 
 

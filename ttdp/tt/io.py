@@ -23,7 +23,7 @@ from typing import Any
 
 import torch
 
-from .._io import HASH_KEY, atomic_save, content_hash, first_line
+from .._io import HASH_KEY, atomic_save, content_hash, first_line, verify_hash
 from .grid import Grid
 from .tensor import TT
 
@@ -155,14 +155,8 @@ def _read(path: PathLike) -> tuple[dict[str, Any], str]:
         raise _fail(where, f"unreadable or corrupt ({type(e).__name__}: {first_line(e)})") from e
     if not isinstance(state, dict):
         raise _fail(where, f"not a ttdp TT file (holds a {type(state).__name__})")
-    if HASH_KEY in state:
-        stored = state.pop(HASH_KEY)
-        try:
-            ok = stored == content_hash(state)
-        except TypeError:  # an entry of a type no ttdp file holds
-            ok = False
-        if not ok:
-            raise _fail(where, "corrupt: content does not match its stored sha256 hash")
+    if not verify_hash(state):
+        raise _fail(where, "corrupt: content does not match its stored sha256 hash")
     return state, where
 
 
@@ -210,7 +204,12 @@ def load(
             inconsistent content; the message names the path.
     """
     state, where = _read(path)
-    return _from_state(state, where, device, dtype)
+    try:
+        return _from_state(state, where, device, dtype)
+    except (TTFileError, TypeError):
+        raise
+    except Exception as e:  # a corrupt file without a hash can fail anywhere in the checks
+        raise _fail(where, f"corrupt content ({type(e).__name__}: {first_line(e)})") from e
 
 
 def load_metadata(path: PathLike) -> dict[str, Any]:
