@@ -274,6 +274,9 @@ class Axis:
                 w = ((xr - left) / (nxt - left)).clamp_(0.0, 1.0)
             return i0, (i0 + 1) % n, w
         hi = self.nodes[-1]
+        if out_of_range == "clamp" and bool(torch.isnan(x).any()):
+            # clamp() keeps NaN: the weights would silently be NaN.
+            raise ValueError(f"axis '{self.name or '?'}': NaN value (must be a number)")
         if out_of_range == "raise":
             span = hi - lo
             bad = (x < lo - 1e-12 * span) | (x > hi + 1e-12 * span) | torch.isnan(x)
