@@ -142,16 +142,27 @@ def main() -> None:
         "`Policy.act` had no `max_batch`).",
         "",
         "| call | version | n | max_batch | input (MiB) | output (MiB) | peak - before (MiB) "
-        "| seconds |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        "| (peak - before - output) / max_batch (bytes) | seconds |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     names = {"act": "`Policy.act`", "V": "`eval_points(V)`", "A": "`eval_points(A)`"}
     for r in rows:
         mb = "none" if r["max_batch"] < 0 else f"{r['max_batch']:,}"
+        extra = r["peak_minus_before_MiB"] - r["output_MiB"]
+        per = "" if r["version"] == "before" else f"{max(extra, 0) * 2**20 / r['max_batch']:.0f}"
         lines.append(
             f"| {names[r['what']]} | {r['version']} | {r['n']:,} | {mb} | {r['input_MiB']:.0f} "
-            f"| {r['output_MiB']:.0f} | {r['peak_minus_before_MiB']:.0f} | {r['seconds']:.1f} |"
+            f"| {r['output_MiB']:.0f} | {r['peak_minus_before_MiB']:.0f} | {per} "
+            f"| {r['seconds']:.1f} |"
         )
+    lines += [
+        "",
+        "Bound (this version): the working memory beyond the result is O(max_batch), not "
+        "O(n): about the bytes per row of a `max_batch` chunk given above (`Policy.act`: the "
+        "TTGO search; `eval_points`: index, weight and interpolation arrays); inputs are "
+        "validated in blocks of 2^14-2^16 rows. Lower `max_batch` (`Policy(..., "
+        "max_batch=)`, `eval_points(..., max_batch=)`, `SolverConfig.max_batch`) to lower it.",
+    ]
     text = "\n".join(lines)
     print(text)
     if not a.no_write:

@@ -92,12 +92,12 @@ def test_corrupt_history_does_not_block_resume(tmp_path: Path, tiny_run: Path, c
 
 
 @pytest.mark.skipif(os.environ.get("TTDP_SLOW_TESTS") != "1",
-                    reason="slow (~1 min on 2 cores): set TTDP_SLOW_TESTS=1")
+                    reason="slow (2-7 min on a shared 2-core machine): set TTDP_SLOW_TESTS=1")
 def test_kill_during_experiments_then_rerun(tmp_path: Path, tiny_run: Path) -> None:
     out = tmp_path / "exp"
     argv = [sys.executable, "-m", "ttdp.cli", "experiments", str(tiny_run), "--out", str(out),
             "--episodes", "2"]
-    ref = subprocess.run(argv[:-3] + ["--out", str(tmp_path / "ref"), "--episodes", "2"],
+    ref = subprocess.run(argv[:-4] + ["--out", str(tmp_path / "ref"), "--episodes", "2"],
                          capture_output=True, text=True, timeout=600)
     assert ref.returncode == 0, ref.stderr
     for delay in (4.0, 12.0):
