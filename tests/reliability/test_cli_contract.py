@@ -124,9 +124,15 @@ def test_init_outside_the_domain_exits_2(tiny_run, capsys):
     assert "--init" in err
 
 
-@pytest.mark.parametrize("case", ["run_list", "run_null", "run_junk", "solution_junk",
-                                  "empty", "missing"])
-@pytest.mark.parametrize("cmd", ["evaluate", "simulate", "experiments", "bench", "resume"])
+CASES = ["run_list", "run_null", "run_junk", "solution_junk", "empty", "missing"]
+
+
+@pytest.mark.parametrize(
+    "cmd, case",
+    [(c, k) for c in ("evaluate", "simulate", "experiments", "bench", "resume") for k in CASES
+     # resume reads the checkpoint (intact there), not the solution
+     if not (c == "resume" and k == "solution_junk")],
+)
 def test_missing_or_corrupt_files_exit_1(broken, cmd, case, tmp_path, capsys):
     d = str(broken[case])
     argv = {
@@ -136,8 +142,6 @@ def test_missing_or_corrupt_files_exit_1(broken, cmd, case, tmp_path, capsys):
         "bench": ["bench", d],
         "resume": ["train", "pusher", "--preset", "tiny", "--out", d, "--resume", "--quiet"],
     }[cmd]
-    if cmd == "resume" and case == "solution_junk":
-        pytest.skip("resume reads the checkpoint, which is intact here")
     code, _, err = _run(argv, capsys)
     _check_error(code, err, 1)
 
