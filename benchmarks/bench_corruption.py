@@ -71,13 +71,18 @@ def classify(data: bytes, ref: Solution, flips: int, seed: int, tmp: Path) -> Co
         signal.alarm(10)
         try:
             got = Solution.load(bad)
-            out["identical" if _same(got, ref) else "different data"] += 1
         except CheckpointError as e:
             out["one-line error" if "\n" not in str(e) else "other"] += 1
         except _Timeout:
             out["other"] += 1
         except Exception:  # noqa: BLE001 - counted: any other exception is a defect
             out["other"] += 1
+        else:
+            try:
+                same = _same(got, ref)
+            except Exception:  # noqa: BLE001 - fields that cannot even be compared differ
+                same = False
+            out["identical" if same else "different data"] += 1
         finally:
             signal.alarm(0)
     return out

@@ -161,7 +161,8 @@ def main() -> None:
         "O(n): about the bytes per row of a `max_batch` chunk given above (`Policy.act`: the "
         "TTGO search; `eval_points`: index, weight and interpolation arrays); inputs are "
         "validated in blocks of 2^14-2^16 rows. Lower `max_batch` (`Policy(..., "
-        "max_batch=)`, `eval_points(..., max_batch=)`, `SolverConfig.max_batch`) to lower it.",
+        "max_batch=)`, `eval_points(..., max_batch=)`, `SolverConfig.max_batch`) to lower it. "
+        "`seconds` is one call under the stated load, not a speed comparison.",
     ]
     text = "\n".join(lines)
     print(text)
