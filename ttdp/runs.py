@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import json
 import math
-import numbers
 import os
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,8 @@ import torch
 
 from . import __version__
 from ._io import atomic_write_text, first_line, remove_stale_temp_files
+from ._run_history import EvaluationRecord, parse_history
+from ._run_history import HistoryFile as _History
 from .dp import IterationRecord, Policy, Solution, SolverConfig, solve
 from .dp.checkpoint import Checkpoint, CheckpointError, check_compatible, load_checkpoint
 from .presets import PusherTrainPreset, get_train_preset
@@ -78,38 +79,6 @@ class RunInfo:
     system: str
     preset: PusherTrainPreset
     fingerprint: str | None = None
-
-
-@dataclass(frozen=True)
-class EvaluationRecord:
-    """A periodic closed-loop evaluation during training.
-
-    Attributes:
-        iteration: solver iteration after which the policy was evaluated.
-        episodes: number of seeded starts (full domain).
-        success_rate: primary success rate in [0, 1].
-        strict_success_rate: strict success rate in [0, 1].
-        left_domain_rate: fraction of episodes that left the domain.
-        seconds: wall time of the evaluation.
-    """
-
-    iteration: int
-    episodes: int
-    success_rate: float
-    strict_success_rate: float
-    left_domain_rate: float
-    seconds: float
-
-
-@dataclass
-class _History:
-    iterations: list[dict] = field(default_factory=list)
-    evaluations: list[dict] = field(default_factory=list)
-
-    def write(self, path: Path) -> None:
-        text = json.dumps({"iterations": self.iterations, "evaluations": self.evaluations},
-                          indent=1)
-        atomic_write_text(text, path)
 
 
 def _overrides_dict(preset: PusherTrainPreset, base: PusherTrainPreset) -> dict[str, Any]:
@@ -254,20 +223,6 @@ def load_policy(path: str | os.PathLike) -> tuple[Policy, RunInfo]:
     return _policy_from_solution(load_solution(run), run.preset), run
 
 
-_EVAL_FIELDS = {"iteration": int, "episodes": int, "success_rate": float,
-                "strict_success_rate": float, "left_domain_rate": float, "seconds": float}
-
-
-def _check_record(kind: str, i: int, r: object, fields: dict[str, type]) -> None:
-    if not isinstance(r, dict):
-        raise ValueError(f"{kind}[{i}] is not an object")
-    for k, t in fields.items():
-        v = r.get(k)
-        ok = isinstance(v, numbers.Integral) if t is int else isinstance(v, numbers.Real)
-        if not ok or isinstance(v, bool):
-            raise ValueError(f"{kind}[{i}]: entry {k!r} must be a number, got {v!r}")
-
-
 def read_history(run: RunInfo) -> dict[str, list[dict]]:
     """``history.json`` as ``{"iterations": [...], "evaluations": [...]}`` (empty if absent).
 
@@ -282,18 +237,7 @@ def read_history(run: RunInfo) -> dict[str, list[dict]]:
     if not f.is_file():
         return {"iterations": [], "evaluations": []}
     try:
-        d = json.loads(f.read_text())
-        if not isinstance(d, dict):
-            raise ValueError(f"expected a JSON object, got {type(d).__name__}")
-        its, evs = d["iterations"], d["evaluations"]
-        if not isinstance(its, list) or not isinstance(evs, list):
-            raise ValueError("'iterations' and 'evaluations' must be lists")
-        for i, r in enumerate(its):
-            _check_record("iterations", i, r, {"iteration": int, "total_seconds": float})
-            IterationRecord.from_dict(r)
-        for i, r in enumerate(evs):
-            _check_record("evaluations", i, r, _EVAL_FIELDS)
-        return {"iterations": list(its), "evaluations": list(evs)}
+        return parse_history(f.read_text())
     except (ValueError, KeyError, TypeError, AttributeError, OSError) as e:
         raise RunError(f"corrupt history '{f}': {first_line(e) or type(e).__name__}") from None
 
