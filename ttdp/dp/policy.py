@@ -37,7 +37,12 @@ class Policy:
             domain). Where TTGO's action is not admissible, the action is the best admissible
             node of the action grid by exact enumeration of ``A`` (the TTGO action stays if no
             node is admissible). Only those states pay for it.
-        max_batch: most (state, action) pairs of one enumeration call (memory bound).
+        max_batch: most states searched at once, and most (state, action) pairs of one
+            enumeration (memory bound of :meth:`act` and :meth:`advantage`; default the
+            solution's ``config.max_batch``).
+
+    States whose discrete coordinates (e.g. the pusher's face) are not choices of the state grid
+    are rejected with ``ValueError``; continuous coordinates outside the grid are clamped.
     """
 
     def __init__(
@@ -47,7 +52,7 @@ class Policy:
         ttgo: Any = None,
         project: ProjectFn | None = None,
         admissible: AdmissibleFn | None = None,
-        max_batch: int = 2**16,
+        max_batch: int | None = None,
     ) -> None:
         if not isinstance(solution, Solution):
             got = type(solution).__name__
@@ -58,8 +63,11 @@ class Policy:
         if admissible is not None and not callable(admissible):
             raise TypeError("argument 'admissible': expected a callable or None")
         self.admissible = admissible
-        self.max_batch = check_int("max_batch", max_batch, minimum=1)
+        mb = solution.config.max_batch if max_batch is None else max_batch
+        self.max_batch = check_int("max_batch", mb, minimum=1)
         self.state_order = list(solution.state_order)
+        self._state_grid = solution.state_grid
+        self._action_grid = solution.action_grid
         inv = [0] * len(solution.action_order)
         for j, i in enumerate(solution.action_order):
             inv[i] = j
@@ -117,26 +125,28 @@ class Policy:
         single = isinstance(states, torch.Tensor) and states.ndim == 1
         x = states.unsqueeze(0) if single else states
         check_tensor("states", x, (None, self.n_state), floating=True, finite=True)
-        raw = x
-        if self.project is not None:
-            x = self.project(x)
-        res = argmax(self._prepare(x.device, x.dtype), x[:, self.state_order])
-        acts = res.actions.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
-        if self.admissible is not None:
-            acts = self._enforce(raw, x, acts)
-        return acts[0] if single else acts
+        self._state_grid.check_discrete("states", x)
+        prep = self._prepare(x.device, x.dtype)
+        out = torch.empty(x.shape[0], self.n_action, dtype=x.dtype, device=x.device)
+        # Chunks of max_batch bound the search's working memory (it is many times the input's).
+        for s in range(0, x.shape[0], self.max_batch):
+            raw = x[s : s + self.max_batch]
+            xs = self.project(raw) if self.project is not None else raw
+            acts = argmax(prep, xs[:, self.state_order]).actions
+            acts = acts.to(device=x.device, dtype=x.dtype)[:, self._action_inv]
+            if self.admissible is not None:
+                acts = self._enforce(raw, xs, acts)
+            out[s : s + self.max_batch] = acts
+        return out[0] if single else out
 
     def _actions_grid(self, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
         """Every node of the action grid, ``(M, m)`` natural order."""
         key = (str(device), dtype)
         all_a = self._all_actions.get(key)
         if all_a is None:
-            axes = self.solution.A.grid.axes[self.n_state :]
-            idx = torch.cartesian_prod(*[torch.arange(ax.n) for ax in axes]).reshape(-1, len(axes))
-            vals = torch.stack(
-                [ax.values(idx[:, j], dtype=dtype) for j, ax in enumerate(axes)], 1
-            )
-            all_a = vals[:, self._action_inv].to(device)
+            g = self._action_grid
+            idx = torch.cartesian_prod(*[torch.arange(n) for n in g.shape]).reshape(-1, g.d)
+            all_a = g.values(idx, dtype=dtype).to(device)
             self._all_actions[key] = all_a
         return all_a
 
@@ -170,7 +180,9 @@ class Policy:
 
         check_tensor("states", states, (None, self.n_state), floating=True)
         check_tensor("actions", actions, (states.shape[0], self.n_action), floating=True)
+        self._state_grid.check_discrete("states", states)
+        self._action_grid.check_discrete("actions", actions)
         a = self._advantage(states.device, states.dtype)
         order_a = list(self.solution.action_order)
         pts = torch.cat([states[:, self.state_order], actions[:, order_a]], dim=1)
-        return eval_points(a, pts, out_of_range="clamp")
+        return eval_points(a, pts, out_of_range="clamp", max_batch=self.max_batch)

@@ -118,6 +118,9 @@ class PolicyRuntime:
         self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
         self._single: dict[torch.dtype, SinglePath] = {}
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
+        # discrete state axes accept only their own values (no snapping to the nearest)
+        self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
+        self._choices = {k: set(float(v) for v in state_grid.axes[k].nodes) for k in self._discrete}
 
     # ----- construction -------------------------------------------------------------------
     @classmethod
@@ -202,7 +205,14 @@ class PolicyRuntime:
         if self.method != "exact" or self.admissible is not None:
             t = torch.as_tensor(finite_floats(state, self.n_state), dtype=dtype)
             return self.act_batch(t.unsqueeze(0))[0].numpy()
-        x = project_values(self.projection, finite_floats(state, self.n_state))
+        vals = finite_floats(state, self.n_state)
+        for k in self._discrete:
+            if vals[k] not in self._choices[k]:
+                raise ValueError(
+                    f"argument 'states': column {k} (axis '{self.state_grid.axes[k].name}') "
+                    f"holds {vals[k]!r}, not one of its values {sorted(self._choices[k])}"
+                )
+        x = project_values(self.projection, vals)
         sp = self._single_path(dtype)
         p = sp.best([x[i] for i in self.state_order])
         return sp.table[p].copy()
@@ -217,6 +227,7 @@ class PolicyRuntime:
             ``(N, m)`` actions in natural order, dtype and device of ``states``.
         """
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        self.state_grid.check_discrete("states", states)
         if states.shape[0] <= _SCALAR_MAX and states.device.type == "cpu" and (
                 self.method == "exact") and self.admissible is None:
             # a few states: the scalar path's fixed cost is ~10x below the batch path's
@@ -286,6 +297,7 @@ class PolicyRuntime:
         """``A(s, a)`` for every action of :attr:`action_table`: ``(N, n) -> (N, P)`` (exact
         method only; dtype and device of ``states``)."""
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        self.state_grid.check_discrete("states", states)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         tab = self._tables(x.device, x.dtype)
         return tab.vectors(x) @ tab.matrix

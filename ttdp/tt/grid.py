@@ -18,6 +18,7 @@ __all__ = ["Axis", "Grid", "OutOfRange"]
 
 OutOfRange = Literal["clamp", "raise"]
 _DEFAULT_DTYPE = torch.float64
+_CHECK_BLOCK = 2**16
 
 
 def _check_mode(out_of_range: object) -> None:
@@ -181,32 +182,56 @@ class Axis:
         """Node values at integer indices ``idx`` (any shape, long) -> same shape, float."""
         return self.node_tensor(device=idx.device, dtype=dtype)[idx]
 
-    def nearest_index(self, x: torch.Tensor, out_of_range: OutOfRange = "clamp") -> torch.Tensor:
+    def nearest_index(
+        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp", *, label: str | None = None
+    ) -> torch.Tensor:
         """Index of the nearest node for values ``x`` (any shape, float) -> long, same shape.
 
-        For a discrete axis with ``out_of_range="raise"``, a value that is not one of the choices
-        (within 1e-6 relative) raises ``ValueError``.
+        On a discrete axis a value that is not one of the choices (within 1e-6 relative) raises
+        ``ValueError`` in both modes: ``"clamp"`` only projects continuous values onto the range,
+        and snapping e.g. face 1.5 to face 1 would be a silent wrong answer.
+
+        Args:
+            x: values.
+            out_of_range: ``"clamp"`` or ``"raise"`` (continuous axes, see :meth:`locate`).
+            label: what to call the input in an error (e.g. ``"argument 'states', column 5"``).
         """
         _check_mode(out_of_range)
         if not self.is_discrete:
             i0, i1, w = self.locate(x, out_of_range)
             return torch.where(w > 0.5, i1, i0)
-        nodes = self.node_tensor(device=x.device, dtype=x.dtype)
-        dist = (x.unsqueeze(-1) - nodes).abs()
-        d, idx = dist.min(dim=-1)
-        if out_of_range == "raise":
-            tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
-            bad = d > tol
-            if bool(bad.any()):
-                v = x[bad].flatten()[0].item()
-                raise ValueError(
-                    f"axis '{self.name or '?'}': value {v} is not one of the discrete choices "
-                    f"{self.nodes}"
-                )
+        idx, bad = self._match(x)
+        if bool(bad.any()):
+            self._raise_off_choice(x, bad, label, 0)
         return idx
 
+    def _match(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Index of the matching choice and a mask of values matching none (discrete axis).
+
+        One pass per choice (axes hold a few), so the memory is a few arrays of ``x``'s size
+        rather than one per choice.
+        """
+        tol = 1e-6 * max(1.0, max(abs(v) for v in self.nodes))
+        idx = torch.zeros(x.shape, dtype=torch.long, device=x.device)
+        hit = torch.zeros(x.shape, dtype=torch.bool, device=x.device)
+        for k, v in enumerate(self.nodes):
+            m = (x - v).abs() <= tol  # NaN matches nothing
+            idx.masked_fill_(m & ~hit, k)
+            hit |= m
+        return idx, ~hit
+
+    def _raise_off_choice(
+        self, x: torch.Tensor, bad: torch.Tensor, label: str | None, row0: int
+    ) -> None:
+        pos = bad.nonzero()[0]
+        v = x[tuple(pos.tolist())].item()
+        axis = f"axis '{self.name or '?'}'"
+        where = f"{label} ({axis})" if label else axis
+        row = f" at row {row0 + int(pos[0])}" if label and x.ndim >= 1 else ""
+        raise ValueError(f"{where}: value {v}{row} is not one of the discrete choices {self.nodes}")
+
     def locate(
-        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, x: torch.Tensor, out_of_range: OutOfRange = "clamp", *, label: str | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Neighbour indices and weight for linear interpolation at values ``x``.
 
@@ -218,12 +243,13 @@ class Axis:
 
         Returns:
             ``(i0, i1, w)``: long, long, float (dtype of ``x``), each the shape of ``x``, with
-            ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the nearest choice with
-            ``i1 = i0`` and ``w = 0``.
+            ``f(x) = (1 - w) f[i0] + w f[i1]``. Discrete axes return the index of the choice with
+            ``i1 = i0`` and ``w = 0``; a value that is not a choice raises ``ValueError`` (named
+            by ``label``, see :meth:`nearest_index`).
         """
         _check_mode(out_of_range)
         if self.is_discrete:
-            idx = self.nearest_index(x, out_of_range)
+            idx = self.nearest_index(x, out_of_range, label=label)
             return idx, idx, torch.zeros_like(x)
         n = self.n
         lo = self.nodes[0]
@@ -248,6 +274,9 @@ class Axis:
                 w = ((xr - left) / (nxt - left)).clamp_(0.0, 1.0)
             return i0, (i0 + 1) % n, w
         hi = self.nodes[-1]
+        if out_of_range == "clamp" and bool(torch.isnan(x).any()):
+            # clamp() keeps NaN: the weights would silently be NaN.
+            raise ValueError(f"axis '{self.name or '?'}': NaN value (must be a number)")
         if out_of_range == "raise":
             span = hi - lo
             bad = (x < lo - 1e-12 * span) | (x > hi + 1e-12 * span) | torch.isnan(x)
@@ -361,24 +390,30 @@ class Grid:
         return torch.stack(cols, dim=1) if cols else indices.to(dtype or _DEFAULT_DTYPE)
 
     def locate(
-        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp", *, name: str = "points"
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Interpolation neighbours for points.
 
         Args:
             points: ``(N, d)`` float (discrete axes carry their values).
             out_of_range: ``"clamp"`` or ``"raise"`` (see :meth:`Axis.locate`).
+            name: argument name used in error messages.
 
         Returns:
             ``(i0, i1, w)`` each ``(N, d)``: long, long, float (dtype of ``points``).
+
+        Raises:
+            ValueError: NaN, a value outside the range with ``"raise"``, or (in both modes) a
+                value on a discrete axis that is not one of its choices.
         """
-        self._check_width("points", points)
+        self._check_width(name, points)
         if not points.is_floating_point():
-            raise TypeError(f"argument 'points': expected a floating tensor, got {points.dtype}")
+            raise TypeError(f"argument '{name}': expected a floating tensor, got {points.dtype}")
         if bool(torch.isnan(points).any()):
             bad = torch.isnan(points).nonzero()[0].tolist()
-            raise ValueError(f"argument 'points': NaN at row {bad[0]}, axis {bad[1]}")
-        out = [a.locate(points[:, k], out_of_range) for k, a in enumerate(self.axes)]
+            raise ValueError(f"argument '{name}': NaN at row {bad[0]}, axis {bad[1]}")
+        out = [a.locate(points[:, k], out_of_range, label=f"argument '{name}', column {k}")
+               for k, a in enumerate(self.axes)]
         return (
             torch.stack([o[0] for o in out], 1),
             torch.stack([o[1] for o in out], 1),
@@ -386,13 +421,37 @@ class Grid:
         )
 
     def nearest_indices(
-        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp"
+        self, points: torch.Tensor, out_of_range: OutOfRange = "clamp", *, name: str = "points"
     ) -> torch.Tensor:
-        """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes."""
-        self._check_width("points", points)
+        """``(N, d)`` float points -> ``(N, d)`` long indices of the nearest nodes (discrete
+        values must be choices, see :meth:`Axis.nearest_index`)."""
+        self._check_width(name, points)
         return torch.stack(
-            [a.nearest_index(points[:, k], out_of_range) for k, a in enumerate(self.axes)], 1
+            [a.nearest_index(points[:, k], out_of_range, label=f"argument '{name}', column {k}")
+             for k, a in enumerate(self.axes)], 1
         )
+
+    def check_discrete(self, name: str, points: torch.Tensor) -> torch.Tensor:
+        """Raise ``ValueError`` unless every discrete column of ``points`` holds a choice.
+
+        Args:
+            name: argument name for the message (names the column, axis, row and value).
+            points: ``(N, d)`` float, one column per axis of this grid.
+
+        Returns:
+            ``points`` unchanged.
+        """
+        self._check_width(name, points)
+        for k, a in enumerate(self.axes):
+            if not a.is_discrete:
+                continue
+            # In row blocks: the check's temporaries stay small whatever the batch size.
+            for s in range(0, points.shape[0], _CHECK_BLOCK):
+                col = points[s : s + _CHECK_BLOCK, k]
+                _, bad = a._match(col)
+                if bool(bad.any()):
+                    a._raise_off_choice(col, bad, f"argument '{name}', column {k}", s)
+        return points
 
     def random_indices(
         self,
