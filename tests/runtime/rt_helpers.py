@@ -64,11 +64,12 @@ def project_torch(x: torch.Tensor) -> torch.Tensor:
 
 
 def random_states(n: int, seed: int) -> torch.Tensor:
-    """States partly outside the grids (clamped / wrapped), discrete values slightly off."""
+    """States partly outside the grids (clamped / wrapped); discrete values exact (off-grid
+    discrete values are refused, see test_runtime.py)."""
     g = torch.Generator().manual_seed(seed)
     u = torch.rand(n, 4, generator=g, dtype=torch.float64)
     x = torch.stack([-1.3 + 2.6 * u[:, 0], -9.0 + 18.0 * u[:, 1],
-                     torch.floor(3 * u[:, 2]) + 0.2 * (u[:, 3] - 0.5), -0.5 + 3.0 * u[:, 3]], 1)
+                     torch.floor(3 * u[:, 2]), -0.5 + 3.0 * u[:, 3]], 1)
     return x
 
 

@@ -220,6 +220,7 @@ def test_cli_onnx_export_runs_in_onnxruntime(pusher_run, tmp_path):
     x = pusher_states(3000, seed=10)
     acts, _ = sess.run(None, {"states": x.numpy()})
     rt, _ = load_runtime(pusher_run)
+    rt.admissible = None  # the graph holds no model, so no domain constraint: the plain argmax
     assert torch.equal(torch.from_numpy(acts), rt.act(x))
 
 
@@ -227,3 +228,15 @@ def test_cli_export_errors(pusher_run, tmp_path, capsys):
     assert main(["export", str(tmp_path / "nope"), "--out", str(tmp_path / "p.ttdp")]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "does not exist" in err
+
+
+def test_off_grid_discrete_values_are_refused(synth):
+    _, rt = synth
+    x = random_states(10, seed=2)
+    x[3, 2] = 1.5
+    with pytest.raises(ValueError, match="column 2"):
+        rt.act(x)
+    with pytest.raises(ValueError, match="column 2"):
+        rt.act(x[3])
+    with pytest.raises(ValueError, match="column 2"):
+        rt.act(x[3].numpy())
