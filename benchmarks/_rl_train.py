@@ -37,6 +37,7 @@ class AgentConfig:
         tuned: ``False`` for the library's standard hyperparameters.
         final_episodes: starts per set of the final evaluation (fewer for slow policies).
         curve_episodes: full-domain starts per periodic evaluation.
+        n_curve: periodic evaluations over the budget.
     """
 
     name: str
@@ -47,6 +48,7 @@ class AgentConfig:
     tuned: bool = False
     final_episodes: int = 1000
     curve_episodes: int = 100
+    n_curve: int = 8
 
 
 CONFIGS: dict[str, AgentConfig] = {
@@ -57,7 +59,8 @@ CONFIGS: dict[str, AgentConfig] = {
         AgentConfig("SAC", "SAC", "box", 1),
         # QR-DQN's default head (200 quantiles x every grid action) costs ~1 s per 1,000
         # states on one thread, so its evaluations use fewer starts
-        AgentConfig("QR-DQN", "QRDQN", "grid", 1, final_episodes=100, curve_episodes=20),
+        AgentConfig("QR-DQN", "QRDQN", "grid", 1, final_episodes=20, curve_episodes=10,
+                    n_curve=2),
         # one tuned setting each: many batched envs for throughput, larger batches
         AgentConfig(
             "PPO tuned", "PPO", "box", 64, tuned=True,
@@ -72,7 +75,7 @@ CONFIGS: dict[str, AgentConfig] = {
         ),
         AgentConfig(
             "QR-DQN tuned", "QRDQN", "grid", 16, tuned=True,
-            final_episodes=200, curve_episodes=50,
+            final_episodes=100, curve_episodes=20, n_curve=4,
             kwargs=dict(learning_starts=5000, batch_size=128, train_freq=1, gradient_steps=1,
                         learning_rate=3e-4, target_update_interval=2000,
                         exploration_fraction=0.3, exploration_final_eps=0.05,
@@ -126,7 +129,7 @@ def train_agent(
     dp_run: str,
     budget_s: float,
     *,
-    n_curve: int = 8,
+    n_curve: int | None = None,
     curve_episodes: int | None = None,
     final_episodes: int | None = None,
     save: str | None = None,
@@ -139,7 +142,7 @@ def train_agent(
         seed: seed of the agent and of its envs.
         dp_run: a DP run directory (its preset gives the model, dt and the action grid).
         budget_s: training budget [CPU s of this process].
-        n_curve: periodic evaluations over the budget (learning curve).
+        n_curve: periodic evaluations over the budget (default: the config's).
         curve_episodes: full-domain starts per periodic evaluation (default: the config's).
         final_episodes: starts per set (central, full) of the final evaluation; 0 skips it
             (default: the config's).
@@ -154,6 +157,7 @@ def train_agent(
     from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(1)
+    n_curve = config.n_curve if n_curve is None else n_curve
     curve_episodes = config.curve_episodes if curve_episodes is None else curve_episodes
     final_episodes = config.final_episodes if final_episodes is None else final_episodes
     preset = read_run(dp_run).preset
