@@ -62,6 +62,31 @@ def _job(args: tuple) -> dict:
     return out
 
 
+def throughput(seconds: float = 3.0) -> list[dict]:
+    """Random-action env steps per second of the VecEnv backends (same process, 1 thread)."""
+    import numpy as np
+
+    from ttdp.sim.rl import BoxActions, make_vec_env
+
+    rows = []
+    for backend, n in (("torch", 1), ("torch", 8), ("torch", 64), ("torch", 256),
+                       ("dummy", 8), ("subproc", 2), ("subproc", 8)):
+        env = make_vec_env(BoxActions(), n, backend=backend, seed=0)
+        env.reset()
+        rng = np.random.default_rng(0)
+        a = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+        k, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            env.step(a)
+            k += n
+        rows.append({"backend": backend, "n_envs": n,
+                     "steps_per_s": k / (time.perf_counter() - t0),
+                     "load": os.getloadavg()[0]})
+        env.close()
+        print(rows[-1], flush=True)
+    return rows
+
+
 def dp_row(dp_run: str, episodes: int) -> dict:
     """Evaluation of the DP run's policy with the same protocol and fields as the agents."""
     policy, run = load_policy(dp_run)
@@ -193,6 +218,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=JSON)
     ap.add_argument("--episodes", type=int, default=1000, help="DP evaluation starts per set")
     ap.add_argument("--render", action="store_true", help="only the table and the figure")
+    ap.add_argument("--throughput", action="store_true",
+                    help="only measure env steps/s of the VecEnv backends")
     ap.add_argument("--dp-cpu-seconds", type=float, default=None,
                     help="the DP training's CPU time (from /usr/bin/time), for the table")
     a = ap.parse_args()
@@ -204,6 +231,10 @@ def main() -> None:
         a.budget_seconds = sum(float(r["total_seconds"]) for r in h["iterations"]) + sum(
             float(e["seconds"]) for e in h["evaluations"]
         )
+    if a.throughput:
+        data["throughput"] = throughput()
+        _save(data, a.json)
+        return
     if not a.render:
         names = [s.strip() for s in a.configs.split(",") if s.strip()]
         bad = [n for n in names if n not in CONFIGS]
@@ -241,8 +272,18 @@ def main() -> None:
         f"evaluate`). Success/strict/return/errors on the full set unless named; agents: mean "
         f"(min–max) over seeds. Learning curves: `docs/rl_baselines.png`.\n"
     )
-    write_section(SECTION, head + "\n" + table)
-    print(head + "\n" + table)
+    tp = ""
+    if data.get("throughput"):
+        rows = data["throughput"]
+        ref = next((r["steps_per_s"] for r in rows if r["backend"] == "dummy"), None)
+        tp = ("\nEnv throughput (`--throughput`: random actions, steps/s summed over envs, "
+              "one process; `subproc` adds its workers): "
+              + ", ".join(f"{r['backend']} x{r['n_envs']}: {r['steps_per_s']:,.0f}"
+                          + (f" ({r['steps_per_s'] / ref:.0f}x dummy)" if ref else "")
+                          for r in rows)
+              + f"; load {statistics.mean(r['load'] for r in rows):.1f}.\n")
+    write_section(SECTION, head + "\n" + table + tp)
+    print(head + "\n" + table + tp)
 
 
 if __name__ == "__main__":

@@ -212,7 +212,8 @@ def test_smoke_train_and_evaluate_each_algorithm(algo):
     if algo == "QRDQN":
         from sb3_contrib import QRDQN as cls  # noqa: N813
 
-        codec, kw = GridActions(TINY_GRID.action), dict(learning_starts=50, n_quantiles=5)
+        codec, kw = GridActions(TINY_GRID.action), dict(learning_starts=50,
+                                                      policy_kwargs=dict(n_quantiles=5))
     else:
         import stable_baselines3 as sb3
 
@@ -228,3 +229,12 @@ def test_smoke_train_and_evaluate_each_algorithm(algo):
     assert torch.isfinite(res.returns).all()
     assert (u[:, 0] >= 0).all() and (u[:, 0] <= PAPER.v_n_bounds[1] + 1e-12).all()
     assert set(u[:, 2].unique().tolist()) <= {0.0, 1.0, 2.0, 3.0}
+
+
+def test_rl_module_imports_no_sb3():
+    import subprocess
+    import sys
+
+    code = ("import sys, ttdp.sim.rl; "
+            "assert 'stable_baselines3' not in sys.modules and 'sb3_contrib' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
