@@ -222,6 +222,8 @@ def main() -> None:
                     help="only measure env steps/s of the VecEnv backends")
     ap.add_argument("--dp-cpu-seconds", type=float, default=None,
                     help="the DP training's CPU time (from /usr/bin/time), for the table")
+    ap.add_argument("--refresh-dp", action="store_true",
+                    help="re-evaluate the DP run even if bench_rl.json holds its row")
     a = ap.parse_args()
     torch.set_num_threads(1)
     run = read_run(a.dp_run)
@@ -254,12 +256,19 @@ def main() -> None:
                       f"{100 * out['central']['success']:.1f}% full "
                       f"{100 * out['full']['success']:.1f}%", flush=True)
         return
-    t0 = time.perf_counter()
-    data["dp"] = dp_row(a.dp_run, a.episodes)
-    data["dp"]["cpu_s"] = a.dp_cpu_seconds
+    sol = run.path / "solution.pt"
+    stamp = sol.stat().st_mtime if sol.exists() else None
+    old = data.get("dp") or {}
+    if a.refresh_dp or old.get("run") != str(run.path) or old.get("solution_mtime") != stamp \
+            or old.get("central", {}).get("n") != a.episodes:
+        t0 = time.perf_counter()
+        data["dp"] = dp_row(a.dp_run, a.episodes)
+        data["dp"]["solution_mtime"] = stamp
+        print(f"DP evaluated in {time.perf_counter() - t0:.0f} s", flush=True)
+    if a.dp_cpu_seconds is not None:
+        data["dp"]["cpu_s"] = a.dp_cpu_seconds
     _save(data, a.json)
-    print(f"DP evaluated in {time.perf_counter() - t0:.0f} s", flush=True)
-    cpu = f"{a.dp_cpu_seconds:.0f}" if a.dp_cpu_seconds else "–"
+    cpu = f"{data['dp']['cpu_s']:.0f}" if data["dp"].get("cpu_s") else "–"
     table, eps = render(data, a.budget_seconds, cpu)
     figure(data, FIGURE, a.budget_seconds)
     head = (
