@@ -267,6 +267,8 @@ def main() -> None:
         print(f"DP evaluated in {time.perf_counter() - t0:.0f} s", flush=True)
     if a.dp_cpu_seconds is not None:
         data["dp"]["cpu_s"] = a.dp_cpu_seconds
+    dp, data = data["dp"], _load(a.json)  # training processes may have added rows meanwhile
+    data["dp"] = dp
     _save(data, a.json)
     cpu = f"{data['dp']['cpu_s']:.0f}" if data["dp"].get("cpu_s") else "–"
     table, eps = render(data, a.budget_seconds, cpu)
