@@ -163,6 +163,19 @@ def render(data: dict, budget: float, cpu_note: str) -> str:
             f"{statistics.mean(r['load_mean'] for r in rs):.1f} |"
         )
     eps = sorted({r["full"]["n"] for r in data["runs"].values()})
+    best = max(keys, key=lambda k: statistics.mean(r["full"]["success"] for r in groups[k]),
+               default=None)
+    if best is not None:
+        rs = groups[best]
+        sf = statistics.mean(r["full"]["success"] for r in rs)
+        sc = statistics.mean(r["central"]["success"] for r in rs)
+        verdict = ("matches or beats" if sf >= f["success"] or sc >= dp["central"]["success"]
+                   else "stays below")
+        lines.append(
+            f"\nBest agent on the full set: {best[0]} at {best[1]:g}x the budget, "
+            f"{100 * sc:.1f}% central / {100 * sf:.1f}% full (mean over {len(rs)} seed(s)); it "
+            f"{verdict} the DP ({100 * dp['central']['success']:.1f}% / {100 * f['success']:.1f}%)."
+        )
     return "\n".join(lines) + "\n", eps
 
 
@@ -222,6 +235,8 @@ def main() -> None:
                     help="only measure env steps/s of the VecEnv backends")
     ap.add_argument("--dp-cpu-seconds", type=float, default=None,
                     help="the DP training's CPU time (from /usr/bin/time), for the table")
+    ap.add_argument("--note", action="append", default=None,
+                    help="a note under the table (repeatable; kept in the JSON for re-renders)")
     ap.add_argument("--refresh-dp", action="store_true",
                     help="re-evaluate the DP run even if bench_rl.json holds its row")
     a = ap.parse_args()
@@ -293,8 +308,14 @@ def main() -> None:
                           + (f" ({r['steps_per_s'] / ref:.0f}x dummy)" if ref else "")
                           for r in rows)
               + f"; load {statistics.mean(r['load'] for r in rows):.1f}.\n")
-    write_section(SECTION, head + "\n" + table + tp)
-    print(head + "\n" + table + tp)
+    if a.note:
+        data = _load(a.json)
+        data["notes"] = a.note
+        _save(data, a.json)
+    notes = "".join(f"\n- {n}" for n in data.get("notes", []))
+    notes = f"\nNotes:\n{notes}\n" if notes else ""
+    write_section(SECTION, head + "\n" + table + tp + notes)
+    print(head + "\n" + table + tp + notes)
 
 
 if __name__ == "__main__":
