@@ -188,7 +188,10 @@ def figure(data: dict, path: Path, budget: float) -> None:
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
     dp = data["dp"]
-    xs = [p["wall_s"] for p in dp["curve"]]
+    # the agents' clock is their CPU time; the DP's history holds wall times, so scale them by
+    # the DP run's measured CPU / wall ratio when it is known (same machine, shared load)
+    scale = dp["cpu_s"] / dp["train_wall_s"] if dp.get("cpu_s") else 1.0
+    xs = [scale * p["wall_s"] for p in dp["curve"]]
     ys = [100 * p["success"] for p in dp["curve"]]
     a1.plot(xs, ys, "k-o", lw=2, label=f"DP ({dp['preset']})")
     a2.plot([p["model_evals"] for p in dp["curve"]], ys, "k-o", lw=2,
@@ -202,9 +205,11 @@ def figure(data: dict, path: Path, budget: float) -> None:
         lab = lab if r["seed"] == min(q["seed"] for q in data["runs"].values()
                                       if q["config"] == r["config"]) else None
         y = [100 * p["success"] for p in r["curve"]]
-        a1.plot([p["wall_s"] for p in r["curve"]], y, ls, color=col, alpha=0.8, label=lab)
+        a1.plot([p["cpu_s"] for p in r["curve"]], y, ls, color=col, alpha=0.8, label=lab)
         a2.plot([max(p["steps"], 1) for p in r["curve"]], y, ls, color=col, alpha=0.8, label=lab)
-    a1.set_xlabel("training wall time [s] (machine shared; evaluations excluded)")
+    a1.axvline(budget, color="grey", ls=":", lw=1)
+    a1.set_xlabel("training time [CPU s, one core; evaluations excluded]"
+                  + ("" if scale == 1.0 else "\nDP: its wall times x its CPU/wall ratio"))
     a2.set_xlabel("environment steps (RL) / model evaluations (DP)")
     a2.set_xscale("log")
     for a in (a1, a2):
