@@ -213,7 +213,7 @@ def figure(data: dict, path: Path, budget: float) -> None:
     a2.set_xlabel("environment steps (RL) / model evaluations (DP)")
     a2.set_xscale("log")
     for a in (a1, a2):
-        a.set_ylabel("success, 100 full-domain starts [%]")
+        a.set_ylabel("success, periodic full-domain starts [%]")
         a.set_ylim(-3, 103)
         a.grid(alpha=0.3)
     a2.legend(fontsize=7, loc="center left")
