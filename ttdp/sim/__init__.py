@@ -2,7 +2,7 @@
 baseline policy and the Gymnasium env (registered as ``ttdp/PusherSlider-v0`` on import when
 gymnasium is installed)."""
 
-from .baselines import CentrePushBaseline
+from .baselines import CentrePushBaseline, FeedbackPushBaseline
 from .initial_states import (
     INITIAL_SET_SEEDS,
     SET_SIZE,
@@ -36,6 +36,7 @@ __all__ = [
     "CentrePushBaseline",
     "DisturbanceScenario",
     "EpisodeMetrics",
+    "FeedbackPushBaseline",
     "FinalErrors",
     "INITIAL_SET_SEEDS",
     "PAPER_DISTURBANCE",

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import torch
 
-from ..systems.pusher_slider.dynamics import check_states, cone_slopes
+from ..systems.pusher_slider.dynamics import check_states, cone_slopes, derivatives, wrap_angle
 from ..systems.pusher_slider.params import PAPER, PusherSliderParams
 
-__all__ = ["CentrePushBaseline"]
+__all__ = ["CentrePushBaseline", "FeedbackPushBaseline"]
 
 
 @dataclass(frozen=True)
@@ -82,3 +82,190 @@ class CentrePushBaseline:
         v_t = torch.where(stop, torch.zeros_like(v_t), v_t)
         face = torch.where(stop, cur, face)
         return torch.stack([v_n, v_t, face.to(x.dtype)], dim=1)
+
+
+def _edge_excess(s: torch.Tensor, p: PusherSliderParams, margin: float) -> torch.Tensor:
+    """``(N, 2)`` depth [m] of the block centres ``s (N, 2)`` in the outer band of width
+    ``margin`` of the block domain, per axis (0 farther inside)."""
+    lo = torch.tensor([p.s_x_bounds[0], p.s_y_bounds[0]], dtype=s.dtype, device=s.device)
+    hi = torch.tensor([p.s_x_bounds[1], p.s_y_bounds[1]], dtype=s.dtype, device=s.device)
+    return torch.relu(torch.maximum(lo + margin - s, s - (hi - margin)))
+
+
+@dataclass(frozen=True)
+class FeedbackPushBaseline:
+    """Full-state feedback pushing controller ``policy(states (N, 6)) -> actions (N, 3)``.
+
+    Three phases, chosen per state (no memory beyond the state itself):
+
+    1. *translate* (``||(s_x, s_y)|| > goal_radius``): push at the face centre on the face whose
+       push direction is best aligned with the goal (hysteresis), steering the push direction
+       toward the goal with a tangential speed inside the motion cone (like
+       :class:`CentrePushBaseline`).
+    2. *rotate* (near the goal, ``|wrap(s_theta)| > theta_enter``): put the pusher at
+       ``p_y = +-rotate_py`` (sign of the angle error; moved with ``v_n = 0``, which leaves the
+       block still) and push inside the cone so that the block turns toward ``s_theta = 0`` on a
+       small circle. All four faces turn the block the same way at the same ``p_y``, and their
+       translations point in four directions 90 degrees apart, so the face is switched to the one
+       that moves the block toward the goal whenever the block drifts beyond ``rotate_band``:
+       the block turns nearly in place. The pusher's ``p_y`` doubles as the phase memory: the
+       rotation goes on down to ``theta_done`` while the pusher is off-centre.
+    3. *place* (near the goal, angle done): pure normal pushes at ``p_y = 0`` along the body
+       axes (no rotation), each on the face whose push direction has the largest component of
+       the remaining error, with ``v_n`` sized so that the step lands on the goal component;
+       stop once ``||(s_x, s_y)|| <= stop_radius``.
+
+    Attributes:
+        params: model parameters (speed bounds, geometry, dt).
+        heading_gain: translate: tangential speed per unit normal speed per rad of heading error.
+        cone_margin: translate: fraction of the motion cone used by the steering (< 1 sticks).
+        switch_margin: translate: alignment-cosine margin a new face must win by (hysteresis).
+        goal_radius: translate until ``||(s_x, s_y)||`` is below this [m].
+        rotate_py: rotate: contact offset ``|p_y|`` of the turning push [m].
+        rotate_cone: rotate: position of ``v_t / v_n`` in the cone, 0 = the edge that turns least,
+            1 = the edge that turns most (< 1 sticks).
+        rotate_band: rotate: the face is re-chosen once the block is this far from the goal [m].
+        theta_enter: rotate when ``|wrap(s_theta)|`` exceeds this [rad] (pusher centred).
+        theta_done: keep rotating while ``|wrap(s_theta)|`` exceeds this [rad] (pusher off-centre).
+        theta_slow: rotate: the normal speed ramps down linearly below this angle error [rad].
+        rotate_min_speed: rotate: lowest fraction of the top speed in that ramp.
+        edge_margin: translate: width of the outer band of the domain where steering must not
+            move the block outward [m].
+        py_tol: the pusher is relocated along the face when ``p_y`` is off its target by more [m].
+        place_tol: place: a face keeps pushing while its error component exceeds this [m].
+        stop_radius: place: the pusher stops (v = 0) once ``||(s_x, s_y)||`` is below this [m].
+    """
+
+    params: PusherSliderParams = PAPER
+    heading_gain: float = 1.0
+    cone_margin: float = 0.8
+    switch_margin: float = 0.15
+    goal_radius: float = 0.02
+    rotate_py: float = 0.05
+    rotate_cone: float = 0.8
+    rotate_band: float = 0.005
+    theta_enter: float = 0.05
+    theta_done: float = 0.01
+    theta_slow: float = 0.2
+    rotate_min_speed: float = 0.05
+    py_tol: float = 0.002
+    edge_margin: float = 0.05
+    place_tol: float = 0.0002
+    stop_radius: float = 0.0005
+
+    def __call__(self, states: torch.Tensor) -> torch.Tensor:
+        """Actions ``(N, 3)`` float ``[v_n, v_t, c_n]`` for states ``(N, 6)``."""
+        p = self.params
+        x = check_states(states)
+        s, theta, p_y = x[:, :2], wrap_angle(x[:, 2]), x[:, 4]
+        cur = x[:, 5].round().long()
+        dist = torch.linalg.vector_norm(s, dim=1)
+        touching = x[:, 3] >= p.x_touch - max(p.contact_tol, 1e-12)
+        v_hi, t_hi = p.v_n_bounds[1], min(-p.v_t_bounds[0], p.v_t_bounds[1])
+
+        near = dist <= self.goal_radius
+        off_centre = p_y.abs() > 0.5 * self.rotate_py
+        rotating = near & (
+            (theta.abs() > self.theta_enter) | (off_centre & (theta.abs() > self.theta_done))
+        )
+        placing = near & ~rotating
+
+        vn_t, vt_t, f_t = self._translate(x, s, dist, cur)
+        vn_r, vt_r, f_r = self._rotate(x, s, dist, theta, cur)
+        vn_p, vt_p, f_p = self._place(x, s, dist, theta, cur)
+        v_n = torch.where(rotating, vn_r, torch.where(placing, vn_p, vn_t))
+        v_t = torch.where(rotating, vt_r, torch.where(placing, vt_p, vt_t))
+        face = torch.where(rotating, f_r, torch.where(placing, f_p, f_t))
+
+        # relocate the pusher along the face first: with v_n = 0 the step is free (block still);
+        # a separated pusher approaches at full speed meanwhile
+        py_goal = torch.where(rotating, torch.sign(theta) * self.rotate_py, torch.zeros_like(p_y))
+        move = (py_goal - p_y).abs() > torch.where(
+            placing, torch.full_like(p_y, self.place_tol), torch.full_like(p_y, self.py_tol)
+        )
+        reloc_t = ((py_goal - p_y) / p.dt).clamp(-t_hi, t_hi)
+        v_n = torch.where(move, torch.where(touching, 0.0, v_hi), v_n)
+        v_t = torch.where(move, reloc_t, v_t)
+        # a separated pusher first closes the gap (free mode: the block does not move)
+        approach = ~touching & ~move
+        v_n = torch.where(approach, torch.full_like(v_n, v_hi), v_n)
+        v_t = torch.where(approach, torch.zeros_like(v_t), v_t)
+        stop = placing & (dist <= self.stop_radius)
+        v_n = torch.where(stop, torch.zeros_like(v_n), v_n).clamp(*p.v_n_bounds)
+        v_t = torch.where(stop, torch.zeros_like(v_t), v_t).clamp(*p.v_t_bounds)
+        face = torch.where(stop, cur, face)
+        return torch.stack([v_n, v_t, face.to(x.dtype)], dim=1)
+
+    def _translate(self, x, s, dist, cur):
+        """Face-centre push toward the goal, steered inside the motion cone."""
+        p = self.params
+        goal_dir = -s / dist.clamp_min(1e-12).unsqueeze(1)
+        beta = torch.arange(4, device=x.device, dtype=x.dtype) * (torch.pi / 2)
+        phi = x[:, 2:3] + beta  # (N, 4) world push directions
+        align = torch.cos(phi) * goal_dir[:, :1] + torch.sin(phi) * goal_dir[:, 1:]
+        best = align.argmax(dim=1)
+        keep = align.gather(1, cur[:, None]).squeeze(1) >= (
+            align.gather(1, best[:, None]).squeeze(1) - self.switch_margin
+        )
+        face = torch.where(keep, cur, best)
+        phi_k = phi.gather(1, face[:, None]).squeeze(1)
+        cross = torch.cos(phi_k) * goal_dir[:, 1] - torch.sin(phi_k) * goal_dir[:, 0]
+        dot = torch.cos(phi_k) * goal_dir[:, 0] + torch.sin(phi_k) * goal_dir[:, 1]
+        err = torch.atan2(cross, dot)
+        v_n = torch.full_like(dist, p.v_n_bounds[1])
+        g_t, g_b = cone_slopes(x[:, 4], p, face)
+        # turning the block CCW (omega > 0) needs v_t < 0 because x_c < 0
+        v_t = -self.heading_gain * err * v_n
+        v_t = torch.maximum(torch.minimum(v_t, self.cone_margin * g_t * v_n),
+                            self.cone_margin * g_b * v_n)
+        # edge guard: steering sends the block up to ~60 degrees off the goal direction; where
+        # that would carry it further into the outer band of the domain, push straight on the
+        # best-aligned face instead (within 45 degrees of the goal, so never outward)
+        u = torch.stack([v_n, v_t, face.to(x.dtype)], dim=1)
+        xt = x.clone()
+        xt[:, 3] = p.x_touch
+        nxt = s + p.dt * derivatives(xt, u, p, validate=False).rates[:, :2]
+        unsafe = (_edge_excess(nxt, p, self.edge_margin) > _edge_excess(s, p, self.edge_margin))
+        unsafe = unsafe.any(dim=1)
+        face = torch.where(unsafe, best, face)
+        v_t = torch.where(unsafe, torch.zeros_like(v_t), v_t)
+        return v_n, v_t, face
+
+    def _rotate(self, x, s, dist, theta, cur):
+        """Off-centre push that turns the block toward 0; the face keeps it near the goal."""
+        p = self.params
+        t_hi = min(-p.v_t_bounds[0], p.v_t_bounds[1])
+        n = x.shape[0]
+        g_t, g_b = cone_slopes(x[:, 4], p, cur)
+        # y > 0 turns the block clockwise; more v_t turns it faster there (and the mirror for y < 0)
+        mid, half = 0.5 * (g_t + g_b), 0.5 * (g_t - g_b)
+        ratio = mid + torch.sign(x[:, 4]) * (2.0 * self.rotate_cone - 1.0) * half
+        frac = (theta.abs() / self.theta_slow).clamp(self.rotate_min_speed, 1.0)
+        v_n = p.v_n_bounds[1] * frac
+        v_n = torch.minimum(v_n, t_hi / ratio.abs().clamp_min(1e-12))  # keep v_t in its bounds
+        v_t = ratio * v_n
+        # the block velocity of each of the four faces at this contact (same turn rate)
+        faces = torch.arange(4, device=x.device).repeat(n)
+        xr = x.repeat_interleave(4, dim=0)
+        xr[:, 3] = p.x_touch
+        u = torch.stack([v_n.repeat_interleave(4), v_t.repeat_interleave(4),
+                         faces.to(x.dtype)], dim=1)
+        vel = derivatives(xr, u, p, validate=False).rates[:, :2].reshape(n, 4, 2)
+        toward = -(vel * s[:, None, :]).sum(dim=2)  # (N, 4) approach speed to the goal
+        best = toward.argmax(dim=1)
+        keep = (dist <= self.rotate_band) | (toward.gather(1, cur[:, None]).squeeze(1) >= 0)
+        return v_n, v_t, torch.where(keep, cur, best)
+
+    def _place(self, x, s, dist, theta, cur):
+        """Pure normal push at the face centre along the body axis with the largest error."""
+        p = self.params
+        c, sn = torch.cos(theta), torch.sin(theta)
+        e_x = -(c * s[:, 0] + sn * s[:, 1])  # goal offset in the body frame
+        e_y = -(-sn * s[:, 0] + c * s[:, 1])
+        comp = torch.stack([e_x, e_y, -e_x, -e_y], dim=1)  # push direction of face k, body frame
+        best = comp.argmax(dim=1)
+        keep = comp.gather(1, cur[:, None]).squeeze(1) > self.place_tol
+        face = torch.where(keep, cur, best)
+        along = comp.gather(1, face[:, None]).squeeze(1)
+        v_n = (along / p.dt).clamp(0.0, p.v_n_bounds[1])  # lands on the goal component
+        return v_n, torch.zeros_like(v_n), face
