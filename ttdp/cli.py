@@ -92,6 +92,8 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("run", metavar="RUN_DIR")
     x.add_argument("--out", required=True, metavar="DIR")
     x.add_argument("--episodes", type=_positive_int, default=1000)
+    x.add_argument("--no-baseline", action="store_true",
+                   help="skip the feedback-baseline comparison (faster)")
 
     b = sub.add_parser("bench", help="time per iteration, policy latency and memory of a run")
     b.add_argument("run", metavar="RUN_DIR", nargs="?", default=None,
@@ -236,7 +238,8 @@ def _cmd_experiments(a: argparse.Namespace) -> int:
     from .runs import load_policy
 
     policy, run = load_policy(a.run)
-    report = run_experiments(policy, run, a.out, episodes=a.episodes)
+    report = run_experiments(policy, run, a.out, episodes=a.episodes,
+                             baseline=not a.no_baseline)
     print(report.markdown)
     print(f"wrote {report.path}")
     return 0

@@ -1,9 +1,11 @@
 """The paper's pushing experiments in simulation, single-episode simulation, and a run benchmark.
 
-- :func:`run_experiments`: success rates on both initial-state sets, Fig. 2 (trajectories from
-  four starts), Table I (reaching from ``q_s0``, with the added weight, with the disturbance)
-  beside the paper's real-robot numbers, and whether the policy changes face after the
-  disturbance. Writes ``report.md``, ``results.json`` and figures.
+- :func:`run_experiments`: success rates on both initial-state sets side by side with the
+  feedback baseline (:class:`~ttdp.sim.FeedbackPushBaseline`), success maps (where the starts
+  succeed or fail), Fig. 2 (trajectories from four starts), Table I (reaching from ``q_s0``,
+  with the added weight, with the disturbance) beside the paper's real-robot numbers, and
+  whether the policy changes face after the disturbance. Writes ``report.md``,
+  ``results.json`` and figures.
 - :func:`simulate_episode`: one closed-loop episode, optionally drawn to PNG and GIF.
 - :func:`bench_run`: time per iteration, policy latency, memory of a trained run.
 """
@@ -24,9 +26,10 @@ from typing import Any
 import torch
 
 from ._io import atomic_write_text
+from .compare import COMPARISON_NOTES, compare_policies, comparison_markdown, summaries
 from .presets import PusherTrainPreset, get_train_preset
-from .runs import RunInfo, evaluate_policy, load_policy, read_history, read_run, train
-from .sim import PAPER_DISTURBANCE, paper_initial_state, rollout
+from .runs import RunInfo, load_policy, read_history, read_run, train
+from .sim import PAPER_DISTURBANCE, FeedbackPushBaseline, paper_initial_state, rollout
 from .sim.rollout import RolloutResult, episode_steps
 from .systems.pusher_slider import with_load
 
@@ -166,8 +169,17 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}%"
 
 
+TT_LABEL = "TT policy"
+BASELINE_LABEL = "feedback baseline"
+
+
 def run_experiments(
-    policy: PolicyFn, run: RunInfo, out: str | Path, *, episodes: int = 1000
+    policy: PolicyFn,
+    run: RunInfo,
+    out: str | Path,
+    *,
+    episodes: int = 1000,
+    baseline: bool = True,
 ) -> ExperimentReport:
     """Run the paper's experiments in simulation and write a report with figures.
 
@@ -176,6 +188,8 @@ def run_experiments(
         run: the run (preset and model).
         out: output directory (created).
         episodes: episodes per initial-state set.
+        baseline: also roll out :class:`~ttdp.sim.FeedbackPushBaseline` on the same starts
+            and compare (table and success maps).
 
     Returns:
         :class:`ExperimentReport`.
@@ -184,14 +198,23 @@ def run_experiments(
     outdir.mkdir(parents=True, exist_ok=True)
     preset = run.preset
     results: dict[str, Any] = {"preset": preset.name, "run": str(run.path)}
-    sets = {}
-    for which in ("central", "full"):
-        t0 = time.perf_counter()
-        res = evaluate_policy(policy, preset, episodes=episodes, which=which)
-        sets[which] = dict(res.metrics.as_dict(), seconds=time.perf_counter() - t0)
+    policies = {TT_LABEL: policy}
+    if baseline:
+        policies[BASELINE_LABEL] = FeedbackPushBaseline(preset.params)
+    evals = compare_policies(policies, preset, episodes=episodes)
+    table_cmp = summaries(evals)
+    sets = {which: rows[TT_LABEL] for which, rows in table_cmp.items()}
     results["success"] = sets
+    results["comparison"] = table_cmp
 
-    from .viz import plot_trajectories
+    from .viz import plot_success_maps, plot_trajectories
+
+    for which in ("central", "full"):
+        rows = [(e.policy, e.result.initial_states, e.result.metrics.success,
+                 e.result.left_domain) for e in evals if e.which == which]
+        plot_success_maps(rows, preset.params, path=outdir / f"success_map_{which}.png",
+                          title=f"{which} set: outcome by start (s_x, s_y), |s_theta| and "
+                                "distance to the domain edge")
 
     fig_eps = []
     for pose in FIG2_STARTS:
@@ -243,6 +266,26 @@ def run_experiments(
         "",
         "Primary: |x|, |y| <= 3 cm and |theta| <= 15 deg at the end; strict: "
         "||(x, y)|| <= 2 cm and |theta| <= 0.1 rad.",
+        "",
+        "## Against the feedback baseline" if baseline else "## Closed-loop summary",
+        "",
+        "The feedback baseline (`ttdp.sim.FeedbackPushBaseline`) is a hand-written full-state "
+        "controller on the same model: centre pushes toward the goal, then turns the block "
+        "nearly in place with off-centre pushes, then places it with pure axis pushes."
+        if baseline else "Baseline comparison skipped.",
+        "",
+        comparison_markdown(evals, reference=TT_LABEL),
+        "",
+        COMPARISON_NOTES,
+        "",
+        "## Success maps",
+        "",
+        "Where the starts succeed, fail inside the domain, or leave it; success rate against the "
+        "start angle and the start's distance to the domain edge.",
+        "",
+        "![central set](success_map_central.png)",
+        "",
+        "![full set](success_map_full.png)",
         "",
         "## Table I: from q_s0 = (0.05 m, 0.16 m, 0)",
         "",

@@ -185,7 +185,8 @@ def evaluate_policy(
     """
     params = preset.params if params is None else params
     x0 = initial_states(which, n=episodes, seed=seed, params=params)
-    return rollout(policy, x0, params, record=False, disturbance=disturbance)
+    return rollout(policy, x0, params, record=False, disturbance=disturbance,
+                   discount=preset.gamma)
 
 
 def load_solution(run: RunInfo) -> Solution:

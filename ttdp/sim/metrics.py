@@ -119,6 +119,12 @@ class EpisodeMetrics:
         left_domain: ``(N,)`` bool per episode.
         entry_time: ``(N,)`` float [s], nan where the episode did not end in the set.
         errors: final errors per episode.
+        switches_median: median number of face switches per episode (nan if not given).
+        switches_mean: mean number of face switches per episode (nan if not given).
+        return_median: median discounted return ``sum_t gamma^t R`` (nan if not given).
+        return_mean: mean discounted return (nan if not given).
+        switches: ``(N,)`` long face switches per episode, or ``None``.
+        discounted_returns: ``(N,)`` float discounted return per episode, or ``None``.
     """
 
     n: int
@@ -136,13 +142,20 @@ class EpisodeMetrics:
     left_domain: torch.Tensor
     entry_time: torch.Tensor
     errors: FinalErrors
+    switches_median: float = math.nan
+    switches_mean: float = math.nan
+    return_median: float = math.nan
+    return_mean: float = math.nan
+    switches: torch.Tensor | None = None
+    discounted_returns: torch.Tensor | None = None
 
     def as_dict(self) -> dict[str, float]:
         """The scalar fields (for reports and JSON)."""
         keys = (
             "n", "success_rate", "strict_success_rate", "left_domain_rate",
             "position_error_median", "position_error_p95", "theta_error_median",
-            "theta_error_p95", "entry_time_median", "entry_time_p95",
+            "theta_error_p95", "entry_time_median", "entry_time_p95", "switches_median",
+            "switches_mean", "return_median", "return_mean",
         )  # fmt: skip
         return {k: getattr(self, k) for k in keys}
 
@@ -152,6 +165,9 @@ def summarize(
     left_domain: torch.Tensor,
     entry_step: torch.Tensor,
     dt: float,
+    *,
+    switches: torch.Tensor | None = None,
+    discounted_returns: torch.Tensor | None = None,
 ) -> EpisodeMetrics:
     """Metrics from per-episode outcomes.
 
@@ -162,6 +178,8 @@ def summarize(
         entry_step: ``(N,)`` long step of the last entry into the primary set (``-1`` if the
             episode did not end in it).
         dt: time step [s].
+        switches: optional ``(N,)`` face switches per episode.
+        discounted_returns: optional ``(N,)`` discounted return per episode.
 
     Returns:
         :class:`EpisodeMetrics`.
@@ -175,6 +193,11 @@ def summarize(
         succ & (entry_step >= 0), entry_step.to(x.dtype) * dt, torch.full_like(x[:, 0], math.nan)
     )
     n = x.shape[0]
+    sw = None if switches is None else switches.reshape(-1).to(torch.long)
+    ret = None if discounted_returns is None else discounted_returns.reshape(-1).to(x.dtype)
+    for name, v in (("switches", sw), ("discounted_returns", ret)):
+        if v is not None and v.shape[0] != n:
+            raise ValueError(f"argument '{name}': expected shape ({n},), got {tuple(v.shape)}")
     return EpisodeMetrics(
         n=n,
         success_rate=float(succ.double().mean()),
@@ -191,4 +214,10 @@ def summarize(
         left_domain=left,
         entry_time=entry,
         errors=err,
+        switches_median=math.nan if sw is None else _quantile(sw.to(x.dtype), 0.5),
+        switches_mean=math.nan if sw is None else float(sw.double().mean()),
+        return_median=math.nan if ret is None else _quantile(ret, 0.5),
+        return_mean=math.nan if ret is None else float(ret.double().mean()),
+        switches=sw,
+        discounted_returns=ret,
     )

@@ -22,6 +22,7 @@ from ..systems.pusher_slider.dynamics import (
 )
 from ..systems.pusher_slider.params import PusherSliderParams
 from ..systems.pusher_slider.reward import is_switch, reward
+from ..systems.pusher_slider.task import DISCOUNT
 from .metrics import PRIMARY, EpisodeMetrics, SuccessCriterion, in_domain, in_tolerance, summarize
 
 __all__ = [
@@ -89,6 +90,10 @@ class RolloutResult:
         modes: ``(T, N)`` long :class:`~ttdp.systems.pusher_slider.Mode` if recorded, else
             ``None`` (``-1`` after an exit).
         metrics: summary per spec section 8.
+        discounted_returns: ``(N,)`` float ``sum_t discount^t R(s_t, a_t)`` over the episode's
+            ``n_steps`` (not multiplied by ``dt``); an episode frozen early (domain exit, or
+            ``stop_on_success``) earns the idle reward of its frozen state for its remaining
+            steps, as if the block stayed there. ``None`` without ``compute_reward``.
     """
 
     initial_states: torch.Tensor
@@ -105,6 +110,7 @@ class RolloutResult:
     actions: torch.Tensor | None
     modes: torch.Tensor | None
     metrics: EpisodeMetrics
+    discounted_returns: torch.Tensor | None = None
 
 
 def _run(
@@ -119,6 +125,7 @@ def _run(
     scenario: DisturbanceScenario | None,
     trigger_step: torch.Tensor | None,
     reward_fn: bool,
+    discount: float = DISCOUNT,
 ) -> tuple[RolloutResult, torch.Tensor]:
     n = x0.shape[0]
     dev, dt_ = x0.device, x0.dtype
@@ -131,6 +138,10 @@ def _run(
     done_success = inside & alive & stop_on_success
     switches = torch.zeros(n, dtype=torch.long, device=dev)
     returns = torch.zeros(n, dtype=dt_, device=dev)
+    disc_returns = torch.zeros(n, dtype=dt_, device=dev)
+    # step from which an episode no longer acts (n_steps if it runs to the end)
+    frozen_at = torch.where(alive & ~done_success, torch.full_like(minus1, n_steps),
+                            torch.zeros_like(minus1))
     disturbed = minus1.clone()
     r0 = torch.linalg.vector_norm(x[:, :2], dim=1)
     half_step = minus1.clone()  # first step with ||s_xy|| <= fraction * ||s_xy_0|| (undisturbed)
@@ -160,7 +171,9 @@ def _run(
             ua = check_actions(policy(xa), xa).to(dt_)
             nxt, m = step_with_mode(xa, ua, params, validate=False)
             if reward_fn:
-                returns[act] += reward(xa, ua, params, validate=False)
+                ra = reward(xa, ua, params, validate=False)
+                returns[act] += ra
+                disc_returns[act] += discount**t * ra
             switches[act] += is_switch(xa, ua).long()
             x[act] = nxt
             u_full[act] = ua
@@ -173,6 +186,8 @@ def _run(
         last_out = torch.where(act & ~inside, torch.full_like(last_out, t + 1), last_out)
         if stop_on_success:
             done_success = done_success | (act & inside & alive)
+        stopped = act & ~(alive & ~done_success)
+        frozen_at = torch.where(stopped, torch.full_like(frozen_at, t + 1), frozen_at)
         if record:
             traj.append(x.clone())
             acts.append(u_full)
@@ -189,7 +204,23 @@ def _run(
     left = exit_step >= 0
     final_in = in_tolerance(x, criterion) & ~left
     entry = torch.where(final_in, last_out + 1, minus1)
-    metrics = summarize(x, left, entry, params.dt)
+    if reward_fn:
+        # frozen episodes idle at their last pose for the rest of the horizon:
+        # sum_{t=t_f}^{T-1} g^t = (g^t_f - g^T) / (1 - g)  (T - t_f when g = 1)
+        idle = torch.zeros(n, ACTION_DIM, dtype=dt_, device=dev)
+        idle[:, 2] = x[:, 5]
+        tf = frozen_at.to(dt_)
+        if discount == 1.0:
+            weight = n_steps - tf
+        else:
+            weight = (discount**tf - discount**n_steps) / (1.0 - discount)
+        tail = frozen_at < n_steps
+        if bool(tail.any()):
+            r_idle = reward(x, idle, params, validate=False)
+            disc_returns = disc_returns + torch.where(tail, weight * r_idle,
+                                                      torch.zeros_like(r_idle))
+    metrics = summarize(x, left, entry, params.dt, switches=switches,
+                        discounted_returns=disc_returns if reward_fn else None)
     res = RolloutResult(
         initial_states=x0,
         final_states=x,
@@ -209,6 +240,7 @@ def _run(
         if record and modes
         else (torch.zeros(0, n, dtype=torch.long, device=dev) if record else None),
         metrics=metrics,
+        discounted_returns=disc_returns if reward_fn else None,
     )
     return res, half_step
 
@@ -224,6 +256,7 @@ def rollout(
     stop_on_success: bool = False,
     disturbance: DisturbanceScenario | None = None,
     compute_reward: bool = True,
+    discount: float = DISCOUNT,
 ) -> RolloutResult:
     """Run episodes of ``policy`` from ``init_states`` in parallel (spec section 8 protocol).
 
@@ -238,13 +271,20 @@ def rollout(
         stop_on_success: freeze an episode once it enters the criterion set.
         disturbance: apply the scenario of spec 7(c) (two passes; see
             :class:`DisturbanceScenario`).
-        compute_reward: accumulate the stage rewards into ``returns``.
+        compute_reward: accumulate the stage rewards into ``returns`` and
+            ``discounted_returns``.
+        discount: per-step discount of ``discounted_returns`` in ``(0, 1]`` (default: the
+            pushing task's DP discount).
 
     Returns:
         :class:`RolloutResult`.
     """
     x0 = check_states(init_states)
     n_steps = episode_steps(params) if n_steps is None else check_int("n_steps", n_steps, minimum=0)
+    ok = isinstance(discount, (int, float)) and not isinstance(discount, bool)
+    g = float(discount) if ok else math.nan
+    if not (0.0 < g <= 1.0):
+        raise ValueError(f"argument 'discount': expected a number in (0, 1], got {discount!r}")
     trigger = None
     if disturbance is not None:
         if not isinstance(disturbance, DisturbanceScenario):
@@ -260,6 +300,6 @@ def rollout(
     res, _ = _run(
         policy, x0, params, n_steps, record=record, criterion=criterion,
         stop_on_success=stop_on_success, scenario=disturbance, trigger_step=trigger,
-        reward_fn=compute_reward,
+        reward_fn=compute_reward, discount=g,
     )  # fmt: skip
     return res

@@ -17,20 +17,25 @@ from .draw import (
     save_figure,
     setup_axes,
 )
+from .success_map import OUTCOME_COLOURS, binned_rate, edge_distance, plot_success_maps
 from .trajectories import episodes_from_tensor, plot_rollout, plot_trajectories
 
 __all__ = [
+    "OUTCOME_COLOURS",
     "animate_episode",
     "atomic_output",
+    "binned_rate",
     "block_outline",
     "draw_block",
     "draw_pusher",
     "draw_scene",
     "draw_target",
+    "edge_distance",
     "episodes_from_tensor",
     "ffmpeg_available",
     "new_figure",
     "plot_rollout",
+    "plot_success_maps",
     "plot_trajectories",
     "pusher_position",
     "render_rgb",
