@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ..systems.pusher_slider.dynamics import check_states, cone_slopes, derivatives, wrap_angle
+from ..systems.pusher_slider.dynamics import check_states, cone_slopes, face_rotation, wrap_angle
 from ..systems.pusher_slider.params import PAPER, PusherSliderParams
 
 __all__ = ["CentrePushBaseline", "FeedbackPushBaseline"]
@@ -162,6 +162,8 @@ class FeedbackPushBaseline:
         dist = torch.linalg.vector_norm(s, dim=1)
         touching = x[:, 3] >= p.x_touch - max(p.contact_tol, 1e-12)
         v_hi, t_hi = p.v_n_bounds[1], min(-p.v_t_bounds[0], p.v_t_bounds[1])
+        cs = torch.stack([torch.cos(theta), torch.sin(theta)], dim=1)
+        g_t, g_b = cone_slopes(p_y, p, cur)
 
         near = dist <= self.goal_radius
         off_centre = p_y.abs() > 0.5 * self.rotate_py
@@ -170,9 +172,9 @@ class FeedbackPushBaseline:
         )
         placing = near & ~rotating
 
-        vn_t, vt_t, f_t = self._translate(x, s, dist, cur)
-        vn_r, vt_r, f_r = self._rotate(x, s, dist, theta, cur)
-        vn_p, vt_p, f_p = self._place(x, s, dist, theta, cur)
+        vn_t, vt_t, f_t = self._translate(s, dist, cs, p_y, cur, g_t, g_b)
+        vn_r, vt_r, f_r = self._rotate(s, dist, cs, theta, p_y, cur, g_t, g_b)
+        vn_p, vt_p, f_p = self._place(s, cs, cur)
         v_n = torch.where(rotating, vn_r, torch.where(placing, vn_p, vn_t))
         v_t = torch.where(rotating, vt_r, torch.where(placing, vt_p, vt_t))
         face = torch.where(rotating, f_r, torch.where(placing, f_p, f_t))
@@ -180,40 +182,44 @@ class FeedbackPushBaseline:
         # relocate the pusher along the face first: with v_n = 0 the step is free (block still);
         # a separated pusher approaches at full speed meanwhile
         py_goal = torch.where(rotating, torch.sign(theta) * self.rotate_py, torch.zeros_like(p_y))
-        move = (py_goal - p_y).abs() > torch.where(
-            placing, torch.full_like(p_y, self.place_tol), torch.full_like(p_y, self.py_tol)
-        )
+        tol = torch.where(placing, torch.full_like(p_y, self.place_tol), self.py_tol)
+        move = (py_goal - p_y).abs() > tol
         reloc_t = ((py_goal - p_y) / p.dt).clamp(-t_hi, t_hi)
-        v_n = torch.where(move, torch.where(touching, 0.0, v_hi), v_n)
+        v_n = torch.where(move, torch.where(touching, torch.zeros_like(v_n), v_hi), v_n)
         v_t = torch.where(move, reloc_t, v_t)
         # a separated pusher first closes the gap (free mode: the block does not move)
         approach = ~touching & ~move
-        v_n = torch.where(approach, torch.full_like(v_n, v_hi), v_n)
-        v_t = torch.where(approach, torch.zeros_like(v_t), v_t)
+        v_n = torch.where(approach, v_hi, v_n)
+        v_t = torch.where(approach, 0.0, v_t)
         stop = placing & (dist <= self.stop_radius)
-        v_n = torch.where(stop, torch.zeros_like(v_n), v_n).clamp(*p.v_n_bounds)
-        v_t = torch.where(stop, torch.zeros_like(v_t), v_t).clamp(*p.v_t_bounds)
+        v_n = torch.where(stop, 0.0, v_n).clamp(*p.v_n_bounds)
+        v_t = torch.where(stop, 0.0, v_t).clamp(*p.v_t_bounds)
         face = torch.where(stop, cur, face)
         return torch.stack([v_n, v_t, face.to(x.dtype)], dim=1)
 
-    def _translate(self, x, s, dist, cur):
+    def _face_velocity(self, p_y, v_n, v_t, g_t, g_b):
+        """Block velocity ``(N, 2)`` in the face frame for a touching push (nominal block):
+        ``Q w`` with the contact velocity ``w`` clipped to the motion cone (sliding)."""
+        xc, c2 = self.params.x_c, self.params.c**2
+        w_t = torch.minimum(torch.maximum(v_t, g_b * v_n), g_t * v_n)
+        d = c2 + xc * xc + p_y * p_y
+        return torch.stack([((c2 + xc * xc) * v_n + xc * p_y * w_t) / d,
+                            (xc * p_y * v_n + (c2 + p_y * p_y) * w_t) / d], dim=1)
+
+    def _translate(self, s, dist, cs, p_y, cur, g_t, g_b):
         """Face-centre push toward the goal, steered inside the motion cone."""
         p = self.params
-        goal_dir = -s / dist.clamp_min(1e-12).unsqueeze(1)
-        beta = torch.arange(4, device=x.device, dtype=x.dtype) * (torch.pi / 2)
-        phi = x[:, 2:3] + beta  # (N, 4) world push directions
-        align = torch.cos(phi) * goal_dir[:, :1] + torch.sin(phi) * goal_dir[:, 1:]
+        goal = -s / dist.clamp_min(1e-12).unsqueeze(1)
+        g_body = _rot_t(cs, goal)  # goal direction in the body frame
+        align = torch.stack([g_body[:, 0], g_body[:, 1], -g_body[:, 0], -g_body[:, 1]], dim=1)
         best = align.argmax(dim=1)
         keep = align.gather(1, cur[:, None]).squeeze(1) >= (
             align.gather(1, best[:, None]).squeeze(1) - self.switch_margin
         )
         face = torch.where(keep, cur, best)
-        phi_k = phi.gather(1, face[:, None]).squeeze(1)
-        cross = torch.cos(phi_k) * goal_dir[:, 1] - torch.sin(phi_k) * goal_dir[:, 0]
-        dot = torch.cos(phi_k) * goal_dir[:, 0] + torch.sin(phi_k) * goal_dir[:, 1]
-        err = torch.atan2(cross, dot)
+        g_face = _rot_k(g_body, -face)  # goal direction in the frame of the chosen face
+        err = torch.atan2(g_face[:, 1], g_face[:, 0])
         v_n = torch.full_like(dist, p.v_n_bounds[1])
-        g_t, g_b = cone_slopes(x[:, 4], p, face)
         # turning the block CCW (omega > 0) needs v_t < 0 because x_c < 0
         v_t = -self.heading_gain * err * v_n
         v_t = torch.maximum(torch.minimum(v_t, self.cone_margin * g_t * v_n),
@@ -221,51 +227,65 @@ class FeedbackPushBaseline:
         # edge guard: steering sends the block up to ~60 degrees off the goal direction; where
         # that would carry it further into the outer band of the domain, push straight on the
         # best-aligned face instead (within 45 degrees of the goal, so never outward)
-        u = torch.stack([v_n, v_t, face.to(x.dtype)], dim=1)
-        xt = x.clone()
-        xt[:, 3] = p.x_touch
-        nxt = s + p.dt * derivatives(xt, u, p, validate=False).rates[:, :2]
-        unsafe = (_edge_excess(nxt, p, self.edge_margin) > _edge_excess(s, p, self.edge_margin))
-        unsafe = unsafe.any(dim=1)
+        vel = _rot(cs, _rot_k(self._face_velocity(p_y, v_n, v_t, g_t, g_b), face))
+        nxt = s + p.dt * vel
+        band = self.edge_margin
+        unsafe = (_edge_excess(nxt, p, band) > _edge_excess(s, p, band)).any(dim=1)
         face = torch.where(unsafe, best, face)
-        v_t = torch.where(unsafe, torch.zeros_like(v_t), v_t)
+        v_t = torch.where(unsafe, 0.0, v_t)
         return v_n, v_t, face
 
-    def _rotate(self, x, s, dist, theta, cur):
+    def _rotate(self, s, dist, cs, theta, p_y, cur, g_t, g_b):
         """Off-centre push that turns the block toward 0; the face keeps it near the goal."""
         p = self.params
         t_hi = min(-p.v_t_bounds[0], p.v_t_bounds[1])
-        n = x.shape[0]
-        g_t, g_b = cone_slopes(x[:, 4], p, cur)
         # y > 0 turns the block clockwise; more v_t turns it faster there (and the mirror for y < 0)
         mid, half = 0.5 * (g_t + g_b), 0.5 * (g_t - g_b)
-        ratio = mid + torch.sign(x[:, 4]) * (2.0 * self.rotate_cone - 1.0) * half
+        ratio = mid + torch.sign(p_y) * (2.0 * self.rotate_cone - 1.0) * half
         frac = (theta.abs() / self.theta_slow).clamp(self.rotate_min_speed, 1.0)
         v_n = p.v_n_bounds[1] * frac
         v_n = torch.minimum(v_n, t_hi / ratio.abs().clamp_min(1e-12))  # keep v_t in its bounds
         v_t = ratio * v_n
-        # the block velocity of each of the four faces at this contact (same turn rate)
-        faces = torch.arange(4, device=x.device).repeat(n)
-        xr = x.repeat_interleave(4, dim=0)
-        xr[:, 3] = p.x_touch
-        u = torch.stack([v_n.repeat_interleave(4), v_t.repeat_interleave(4),
-                         faces.to(x.dtype)], dim=1)
-        vel = derivatives(xr, u, p, validate=False).rates[:, :2].reshape(n, 4, 2)
-        toward = -(vel * s[:, None, :]).sum(dim=2)  # (N, 4) approach speed to the goal
+        # at the same contact, the four faces turn the block alike and translate it in four
+        # directions 90 degrees apart (face k: the face-0 velocity rotated by k pi / 2)
+        u = _rot(cs, self._face_velocity(p_y, v_n, v_t, g_t, g_b))
+        vel = torch.stack([u, _perp(u), -u, -_perp(u)], dim=1)  # (N, 4, 2) world
+        toward = -(vel * s[:, None, :]).sum(dim=2)  # approach speed to the goal
         best = toward.argmax(dim=1)
         keep = (dist <= self.rotate_band) | (toward.gather(1, cur[:, None]).squeeze(1) >= 0)
         return v_n, v_t, torch.where(keep, cur, best)
 
-    def _place(self, x, s, dist, theta, cur):
+    def _place(self, s, cs, cur):
         """Pure normal push at the face centre along the body axis with the largest error."""
         p = self.params
-        c, sn = torch.cos(theta), torch.sin(theta)
-        e_x = -(c * s[:, 0] + sn * s[:, 1])  # goal offset in the body frame
-        e_y = -(-sn * s[:, 0] + c * s[:, 1])
-        comp = torch.stack([e_x, e_y, -e_x, -e_y], dim=1)  # push direction of face k, body frame
+        e = _rot_t(cs, -s)  # goal offset in the body frame
+        comp = torch.stack([e[:, 0], e[:, 1], -e[:, 0], -e[:, 1]], dim=1)  # along face k's push
         best = comp.argmax(dim=1)
         keep = comp.gather(1, cur[:, None]).squeeze(1) > self.place_tol
         face = torch.where(keep, cur, best)
         along = comp.gather(1, face[:, None]).squeeze(1)
         v_n = (along / p.dt).clamp(0.0, p.v_n_bounds[1])  # lands on the goal component
         return v_n, torch.zeros_like(v_n), face
+
+
+def _perp(v: torch.Tensor) -> torch.Tensor:
+    """``(N, 2)`` vectors rotated by +90 degrees."""
+    return torch.stack([-v[:, 1], v[:, 0]], dim=1)
+
+
+def _rot(cs: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``R(theta) v`` for ``cs = (cos theta, sin theta)`` and ``v``, both ``(N, 2)``."""
+    c, s = cs[:, 0], cs[:, 1]
+    return torch.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], dim=1)
+
+
+def _rot_t(cs: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``R(-theta) v`` for ``cs = (cos theta, sin theta)`` and ``v``, both ``(N, 2)``."""
+    c, s = cs[:, 0], cs[:, 1]
+    return torch.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]], dim=1)
+
+
+def _rot_k(v: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """``R(k pi / 2) v`` (exact) for ``v (N, 2)`` and integer ``k (N,)``."""
+    c, s = face_rotation(torch.remainder(k, 4), v.dtype)
+    return torch.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], dim=1)
