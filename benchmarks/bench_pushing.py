@@ -1,15 +1,17 @@
-"""Pushing end to end: the trained TT policy against the centre-push baseline, plus training cost.
+"""Pushing end to end: the trained TT policy against the hand-written baselines, plus training cost.
 
 Usage::
 
     python benchmarks/bench_pushing.py RUN_DIR [--episodes 1000] [--threads 1] [--no-write]
 
 ``RUN_DIR`` is a run trained with ``ttdp train pusher --preset quick --out RUN_DIR`` (or any
-preset). On the same seeded initial-state sets (spec section 8) it rolls out the TT policy and
-:class:`ttdp.sim.CentrePushBaseline`, prints success rates and their ratio, the training history
-(seconds per iteration, iterations until the periodic evaluation first reached its best, ranks),
-the policy latency for 1 and 1,000 states, and the peak memory, and writes the ``## Pushing``
-section of ``benchmarks/RESULTS.md``.
+preset). On the same seeded initial-state sets (spec section 8) it rolls out the TT policy,
+:class:`ttdp.sim.FeedbackPushBaseline` (full-state feedback) and
+:class:`ttdp.sim.CentrePushBaseline` (position only), prints the side-by-side table of
+:func:`ttdp.compare.comparison_markdown` (success, time to reach, discounted return, final
+errors, face switches), the training history (seconds per iteration, iterations until the
+periodic evaluation first reached its best, ranks), the policy latency for 1 and 1,000 states,
+and the peak memory, and writes the ``## Pushing`` section of ``benchmarks/RESULTS.md``.
 """
 
 from __future__ import annotations
@@ -17,14 +19,14 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
-import time
 
 import torch
 from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
+from ttdp.compare import COMPARISON_NOTES, compare_policies, comparison_markdown
 from ttdp.experiments import bench_run
-from ttdp.runs import evaluate_policy, load_policy, read_history
-from ttdp.sim import CentrePushBaseline
+from ttdp.runs import load_policy, read_history
+from ttdp.sim import CentrePushBaseline, FeedbackPushBaseline
 
 SECTION = "## Pushing"
 
@@ -40,16 +42,19 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     policy, run = load_policy(a.run)
-    baseline = CentrePushBaseline(run.preset.params)
-    rows = []
-    for which in ("central", "full"):
-        for name, pol in (("TT policy", policy), ("centre-push baseline", baseline)):
-            t0 = time.perf_counter()
-            m = evaluate_policy(pol, run.preset, episodes=a.episodes, which=which).metrics
-            rows.append((which, name, m, time.perf_counter() - t0))
-            print(f"{which:8s} {name:22s} success {100 * m.success_rate:5.1f}%  strict "
-                  f"{100 * m.strict_success_rate:5.1f}%  left {100 * m.left_domain_rate:4.1f}%  "
-                  f"({time.perf_counter() - t0:.1f} s)", flush=True)
+    policies = {
+        "TT policy": policy,
+        "feedback baseline": FeedbackPushBaseline(run.preset.params),
+        "centre-push baseline": CentrePushBaseline(run.preset.params),
+    }
+
+    def progress(e):
+        m = e.result.metrics
+        print(f"{e.which:8s} {e.policy:22s} success {100 * m.success_rate:5.1f}%  strict "
+              f"{100 * m.strict_success_rate:5.1f}%  left {100 * m.left_domain_rate:4.1f}%  "
+              f"({e.seconds:.1f} s)", flush=True)
+
+    evals = compare_policies(policies, run.preset, episodes=a.episodes, on_result=progress)
     hist = read_history(run)
     its, evs = hist["iterations"], hist["evaluations"]
     secs = [float(r["total_seconds"]) for r in its]
@@ -67,21 +72,12 @@ def main() -> None:
         "episodes; primary: |x|,|y| <= 3 cm and |theta| <= 15 deg; strict: ||(x,y)|| <= 2 cm "
         "and |theta| <= 0.1 rad):",
         "",
-        "| set | policy | primary | strict | left domain | median pos. err (cm) | "
-        "p95 pos. err (cm) | median angle err (rad) | rollout s |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        comparison_markdown(evals, reference="TT policy"),
+        "",
+        COMPARISON_NOTES + " Rollout wall times (s, this process, "
+        f"{a.threads} thread(s)): "
+        + ", ".join(f"{e.which} {e.policy} {e.seconds:.1f}" for e in evals) + ".",
     ]
-    for which, name, m, s in rows:
-        lines.append(
-            f"| {which} | {name} | {100 * m.success_rate:.1f}% | {100 * m.strict_success_rate:.1f}%"
-            f" | {100 * m.left_domain_rate:.1f}% | {100 * m.position_error_median:.2f} | "
-            f"{100 * m.position_error_p95:.2f} | {m.theta_error_median:.3f} | {s:.1f} |"
-        )
-    for which in ("central", "full"):
-        tt = next(m for w, n, m, _ in rows if w == which and n == "TT policy")
-        bl = next(m for w, n, m, _ in rows if w == which and n != "TT policy")
-        ratio = tt.success_rate / bl.success_rate if bl.success_rate > 0 else float("inf")
-        lines.append(f"\nTT / baseline success ratio ({which}): {ratio:.2f}")
     lines += [
         "",
         f"Training: {len(its)} iterations, {sum(secs):.0f} s in all, "

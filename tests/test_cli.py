@@ -149,5 +149,17 @@ def test_experiments_report(run_dir: Path, tmp_path: Path, capsys) -> None:
     res = json.loads((out / "results.json").read_text())
     assert res["success"]["full"]["n"] == 2 and len(res["fig2"]) == 4
     for name in ("fig2_trajectories.png", "table1_reaching.png", "table1_with_weight.png",
-                 "table1_with_disturbance.png"):
+                 "table1_with_disturbance.png", "success_map_central.png",
+                 "success_map_full.png"):
         assert (out / name).stat().st_size > 1000
+    # the feedback baseline side by side, on the same starts
+    assert "Against the feedback baseline" in report
+    assert "![full set](success_map_full.png)" in report
+    cmp = res["comparison"]
+    assert set(cmp) == {"central", "full"}
+    for which in ("central", "full"):
+        assert set(cmp[which]) == {"TT policy", "feedback baseline"}
+        assert cmp[which]["TT policy"] == res["success"][which]
+        bl = cmp[which]["feedback baseline"]
+        assert bl["n"] == 2 and bl["success_rate"] == 1.0 and bl["return_dp_mean"] < 0
+        assert f"| {which} | feedback baseline | 100.0% |" in report

@@ -196,3 +196,62 @@ def test_baseline_policy_reaches_positions():
     assert res.metrics.left_domain_rate == 0.0
     assert res.metrics.position_error_p95 < 0.01
     assert 0.0 < res.metrics.success_rate < 1.0
+
+
+def test_discounted_returns_with_frozen_tails():
+    g = 0.99
+    # stop_on_success: 9 acting steps, then the block idles at -0.028 for steps 9..29
+    x0 = S([(-0.0505, 0.0, 0.0)])
+    res = rollout(const_policy(0.1, 0.0, 0), x0, PAPER, n_steps=30, stop_on_success=True,
+                  discount=g)
+    want = sum(-(0.0505 - 0.0025 * t) * 1.0001 * g**t for t in range(9))
+    want += sum(-0.028 * g**t for t in range(9, 30))
+    assert float(res.discounted_returns[0]) == pytest.approx(want, rel=1e-12)
+    assert res.metrics.return_mean == pytest.approx(want, rel=1e-12)
+    # a domain exit at step 4: the exit pose (0.5005) idles for steps 4..9; the episode that
+    # stays inside runs all 10 steps; discount 1 gives the plain sums
+    x0 = S([(0.4905, 0.0, 0.0), (0.0, 0.0, 0.0)])
+    for disc in (g, 1.0):
+        res = rollout(const_policy(0.1, 0.0, 0), x0, PAPER, n_steps=10, discount=disc)
+        out = sum(-(0.4905 + 0.0025 * t) * 1.0001 * disc**t for t in range(4))
+        out += sum(-0.5005 * disc**t for t in range(4, 10))
+        ins = sum(-(0.0025 * t) * 1.0001 * disc**t for t in range(10))
+        np.testing.assert_allclose(res.discounted_returns.numpy(), [out, ins], rtol=1e-12)
+    # the undiscounted returns keep their meaning (acting steps only)
+    assert float(res.returns[0]) == pytest.approx(
+        sum(-(0.4905 + 0.0025 * t) * 1.0001 for t in range(4)), rel=1e-12
+    )
+    with pytest.raises(ValueError, match="discount"):
+        rollout(const_policy(0.1, 0.0, 0), x0, PAPER, n_steps=2, discount=1.5)
+    assert rollout(const_policy(0.1, 0.0, 0), x0, PAPER, n_steps=2,
+                   compute_reward=False).discounted_returns is None
+
+
+def test_metrics_report_switches_and_returns():
+    # faces 0, 1, 1, 2, ... : the policy switches every other step for the first episode only
+    def policy(x):
+        t = len(calls)
+        calls.append(t)
+        f = torch.tensor([float((t // 2) % 4), 0.0], dtype=x.dtype)[: x.shape[0]]
+        return torch.stack([torch.zeros_like(f), torch.zeros_like(f), f], dim=1)
+
+    calls: list[int] = []
+    x0 = S([(0.1, 0.0, 0.0), (0.0, 0.2, 0.0)])
+    res = rollout(policy, x0, PAPER, n_steps=8, record=False)
+    # episode 0: faces 0 0 1 1 2 2 3 3 from face 0 -> 3 switches; episode 1 stays on 0
+    assert res.switches.tolist() == [3, 0]
+    m = res.metrics
+    assert m.switches_median == pytest.approx(1.5) and m.switches_mean == pytest.approx(1.5)
+    assert torch.equal(m.switches, res.switches)
+    assert m.return_median == pytest.approx(float(res.discounted_returns.mean()), rel=1e-12)
+    d = m.as_dict()
+    assert {"switches_median", "switches_mean", "return_median", "return_mean"} <= set(d)
+    # summarize without the optional inputs (older callers): nan summaries, no arrays
+    from ttdp.sim import summarize
+
+    m0 = summarize(res.final_states, res.left_domain, res.entry_step, PAPER.dt)
+    assert math.isnan(m0.switches_median) and math.isnan(m0.return_mean)
+    assert m0.switches is None and m0.discounted_returns is None
+    with pytest.raises(ValueError, match="switches"):
+        summarize(res.final_states, res.left_domain, res.entry_step, PAPER.dt,
+                  switches=torch.zeros(3, dtype=torch.long))

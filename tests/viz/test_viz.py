@@ -121,3 +121,39 @@ def test_example_script(tmp_path):
     _non_trivial_png(tmp_path / "open_loop_pushes.png")
     gif = Image.open(tmp_path / "open_loop_face_switch.gif")
     assert gif.n_frames == 6
+
+
+def test_success_map_png_and_binning(tmp_path):
+    from ttdp.viz import OUTCOME_COLOURS, binned_rate, edge_distance, plot_success_maps
+
+    x = initial_states("full", n=300)
+    succ = (x[:, 2].abs() < 2.0) & (x[:, :2].abs().max(dim=1).values < 0.45)
+    left = ~succ & (x[:, :2].abs().max(dim=1).values >= 0.45)
+    fig = plot_success_maps([("policy A", x, succ, left), ("policy B", x[:100], succ[:100],
+                             torch.zeros(100, dtype=torch.bool))], PAPER,
+                            path=tmp_path / "m.png", title="maps")
+    _non_trivial_png(tmp_path / "m.png", min_size=(600, 900))
+    assert len(fig.axes) == 6
+    # the position panel of A: one scatter per outcome present, in the outcome colours
+    from matplotlib.colors import to_rgba
+
+    offsets = [c.get_offsets().shape[0] for c in fig.axes[0].collections]
+    assert sorted(offsets) == sorted(
+        [int(succ.sum()), int((~succ & ~left).sum()), int(left.sum())]
+    )
+    faces = {tuple(np.round(c.get_facecolor()[0], 3)) for c in fig.axes[0].collections}
+    assert faces == {tuple(np.round(to_rgba(c), 3)) for c in OUTCOME_COLOURS.values()}
+    # binning against a direct count
+    v = np.array([0.0, 0.1, 0.25, 0.5, 0.7, 1.0, 1.2])
+    s = np.array([1, 0, 1, 1, 0, 1, 1], dtype=bool)
+    rate, count = binned_rate(v, s, [0.0, 0.5, 1.0])
+    assert count.tolist() == [3, 3]  # 1.2 is outside; 1.0 (last edge) is in the last bin
+    np.testing.assert_allclose(rate, [2 / 3, 2 / 3])
+    rate, count = binned_rate(v, s, [0.0, 0.05, 0.1, 2.0])
+    assert count.tolist() == [1, 0, 6] and math.isnan(rate[1])
+    d = edge_distance(np.array([[0.0, 0.0], [0.45, -0.1], [-0.2, -0.49], [0.6, 0.0]]), PAPER)
+    np.testing.assert_allclose(d, [0.5, 0.05, 0.01, -0.1], atol=1e-15)
+    with pytest.raises(ValueError, match="edges"):
+        binned_rate(v, s, [1.0, 0.0])
+    with pytest.raises(ValueError, match="rows"):
+        plot_success_maps([("x", x, succ[:5], left)], PAPER)
