@@ -107,12 +107,13 @@ def test_feedback_baseline_keeps_edge_starts_inside():
 
 
 def test_feedback_baseline_config_changes_behaviour():
-    # a wider goal radius starts the turn earlier: different actions on a state 3 cm away
-    x = torch.tensor([[0.03, 0.0, 1.0, XT, 0.05, 0.0]], dtype=F64)
+    # the translate-first variant pushes 3 cm away at the face centre instead of turning first
+    x = torch.tensor([[0.03, 0.0, 1.0, XT, 0.04, 0.0]], dtype=F64)
     a = FeedbackPushBaseline(PAPER)(x)
-    b = replace(FeedbackPushBaseline(PAPER), goal_radius=0.04)(x)
-    assert not torch.equal(a, b)
+    b = replace(FeedbackPushBaseline(PAPER), translate_radius=0.02)(x)
+    assert float(b[0, 0]) == 0.0 and float(b[0, 1]) < 0  # relocating toward p_y = 0 first
     # the turning push sticks on the face: p_y stays at +rotate_py after the step
-    nxt = step(x, b, PAPER)
-    assert float(nxt[0, 4]) == pytest.approx(0.05, abs=1e-15)
+    nxt = step(x, a, PAPER)
+    assert float(a[0, 0]) > 0
+    assert float(nxt[0, 4]) == pytest.approx(0.04, abs=1e-15)
     assert float(nxt[0, 2]) < 1.0  # turned clockwise toward 0

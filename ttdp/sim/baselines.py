@@ -9,6 +9,7 @@ whatever the pushing leaves, so it rarely meets the 15 degree tolerance.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -96,52 +97,58 @@ def _edge_excess(s: torch.Tensor, p: PusherSliderParams, margin: float) -> torch
 class FeedbackPushBaseline:
     """Full-state feedback pushing controller ``policy(states (N, 6)) -> actions (N, 3)``.
 
-    Three phases, chosen per state (no memory beyond the state itself):
+    Two phases, chosen per state (no memory beyond the state itself), turning first because
+    the angle dominates the paper's reward:
 
-    1. *translate* (``||(s_x, s_y)|| > goal_radius``): push at the face centre on the face whose
-       push direction is best aligned with the goal (hysteresis), steering the push direction
-       toward the goal with a tangential speed inside the motion cone (like
-       :class:`CentrePushBaseline`).
-    2. *rotate* (near the goal, ``|wrap(s_theta)| > theta_enter``): put the pusher at
-       ``p_y = +-rotate_py`` (sign of the angle error; moved with ``v_n = 0``, which leaves the
-       block still) and push inside the cone so that the block turns toward ``s_theta = 0`` on a
-       small circle. All four faces turn the block the same way at the same ``p_y``, and their
-       translations point in four directions 90 degrees apart, so the face is switched to the one
-       that moves the block toward the goal whenever the block drifts beyond ``rotate_band``:
-       the block turns nearly in place. The pusher's ``p_y`` doubles as the phase memory: the
-       rotation goes on down to ``theta_done`` while the pusher is off-centre.
-    3. *place* (near the goal, angle done): pure normal pushes at ``p_y = 0`` along the body
-       axes (no rotation), each on the face whose push direction has the largest component of
-       the remaining error, with ``v_n`` sized so that the step lands on the goal component;
-       stop once ``||(s_x, s_y)|| <= stop_radius``.
+    1. *rotate* (``|wrap(s_theta)| > theta_enter``): put the pusher at ``p_y = +-rotate_py``
+       (sign of the angle error; moved with ``v_n = 0``, which leaves the block still) and push
+       inside the motion cone so that the block turns toward ``s_theta = 0`` on a small circle.
+       All four faces turn the block the same way at the same ``p_y``, and their translations
+       point in four directions 90 degrees apart, so the face is switched to the one that moves
+       the block toward the goal whenever the current one moves it away (and the block is
+       farther than ``rotate_band`` from the goal): far from the goal the block drifts toward it
+       while turning, near it the block turns nearly in place. The pusher's ``p_y`` doubles as
+       the phase memory: the rotation goes on down to ``theta_done`` while it is off-centre.
+    2. *place* (angle done): pure normal pushes at ``p_y = 0`` along the body axes (they do not
+       turn the block), each on the face whose push direction has the largest component of the
+       remaining offset, with ``v_n`` sized so that the step lands on the goal component; stop
+       once ``||(s_x, s_y)|| <= stop_radius``.
+
+    With a finite ``translate_radius`` a *translate* phase comes first outside that distance:
+    steered centre pushes toward the goal on the best-aligned face (as
+    :class:`CentrePushBaseline`, with an edge guard); it reaches the goal sooner but earns a
+    lower discounted return, since the angle is corrected last.
 
     Attributes:
         params: model parameters (speed bounds, geometry, dt).
         heading_gain: translate: tangential speed per unit normal speed per rad of heading error.
         cone_margin: translate: fraction of the motion cone used by the steering (< 1 sticks).
         switch_margin: translate: alignment-cosine margin a new face must win by (hysteresis).
-        goal_radius: translate until ``||(s_x, s_y)||`` is below this [m].
+        translate_radius: translate first while ``||(s_x, s_y)||`` exceeds this [m] (inf: never).
         rotate_py: rotate: contact offset ``|p_y|`` of the turning push [m].
         rotate_cone: rotate: position of ``v_t / v_n`` in the cone, 0 = the edge that turns least,
             1 = the edge that turns most (< 1 sticks).
-        rotate_band: rotate: the face is re-chosen once the block is this far from the goal [m].
+        rotate_band: rotate: within this distance of the goal the face is kept [m].
         theta_enter: rotate when ``|wrap(s_theta)|`` exceeds this [rad] (pusher centred).
         theta_done: keep rotating while ``|wrap(s_theta)|`` exceeds this [rad] (pusher off-centre).
         theta_slow: rotate: the normal speed ramps down linearly below this angle error [rad].
         rotate_min_speed: rotate: lowest fraction of the top speed in that ramp.
-        edge_margin: translate: width of the outer band of the domain where steering must not
-            move the block outward [m].
+        edge_margin: width of the outer band of the domain where a push must not move the block
+            further out; a face that would is replaced by the one best aligned with the goal [m].
         py_tol: the pusher is relocated along the face when ``p_y`` is off its target by more [m].
-        place_tol: place: a face keeps pushing while its error component exceeds this [m].
+        place_tol: place: a face keeps pushing while its offset component exceeds this [m].
         stop_radius: place: the pusher stops (v = 0) once ``||(s_x, s_y)||`` is below this [m].
+
+    The controller's contact model is the nominal block's (uniform pressure); on a weighted
+    block it runs as plain feedback with that model error.
     """
 
     params: PusherSliderParams = PAPER
     heading_gain: float = 1.0
     cone_margin: float = 0.8
     switch_margin: float = 0.15
-    goal_radius: float = 0.02
-    rotate_py: float = 0.05
+    translate_radius: float = math.inf
+    rotate_py: float = 0.04
     rotate_cone: float = 0.8
     rotate_band: float = 0.005
     theta_enter: float = 0.05
@@ -165,7 +172,7 @@ class FeedbackPushBaseline:
         cs = torch.stack([torch.cos(theta), torch.sin(theta)], dim=1)
         g_t, g_b = cone_slopes(p_y, p, cur)
 
-        near = dist <= self.goal_radius
+        near = dist <= self.translate_radius
         off_centre = p_y.abs() > 0.5 * self.rotate_py
         rotating = near & (
             (theta.abs() > self.theta_enter) | (off_centre & (theta.abs() > self.theta_done))
@@ -253,7 +260,13 @@ class FeedbackPushBaseline:
         toward = -(vel * s[:, None, :]).sum(dim=2)  # approach speed to the goal
         best = toward.argmax(dim=1)
         keep = (dist <= self.rotate_band) | (toward.gather(1, cur[:, None]).squeeze(1) >= 0)
-        return v_n, v_t, torch.where(keep, cur, best)
+        face = torch.where(keep, cur, best)
+        # edge guard (as in _translate): the best face moves within 45 degrees of the goal
+        v_face = vel.gather(1, face[:, None, None].expand(-1, 1, 2)).squeeze(1)
+        band = self.edge_margin
+        nxt = s + p.dt * v_face
+        unsafe = (_edge_excess(nxt, p, band) > _edge_excess(s, p, band)).any(dim=1)
+        return v_n, v_t, torch.where(unsafe, best, face)
 
     def _place(self, s, cs, cur):
         """Pure normal push at the face centre along the body axis with the largest error."""
