@@ -270,8 +270,8 @@ def run_experiments(
         "## Against the feedback baseline" if baseline else "## Closed-loop summary",
         "",
         "The feedback baseline (`ttdp.sim.FeedbackPushBaseline`) is a hand-written full-state "
-        "controller on the same model: centre pushes toward the goal, then turns the block "
-        "nearly in place with off-centre pushes, then places it with pure axis pushes."
+        "controller on the same model: off-centre pushes turn the block to theta = 0 while "
+        "drifting it toward the goal, then pure pushes along the body axes place it."
         if baseline else "Baseline comparison skipped.",
         "",
         comparison_markdown(evals, reference=TT_LABEL),
