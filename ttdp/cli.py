@@ -172,6 +172,8 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("run", type=_path, metavar="RUN_DIR")
     x.add_argument("--out", type=_path, required=True, metavar="DIR")
     x.add_argument("--episodes", type=_bounded_int(1, MAX_EPISODES), default=1000)
+    x.add_argument("--no-baseline", action="store_true",
+                   help="skip the feedback-baseline comparison (faster)")
 
     o = sub.add_parser("export", help="write a run's policy as a deployable file (.ttdp or ONNX)")
     o.add_argument("run", metavar="RUN_DIR")
@@ -341,7 +343,8 @@ def _cmd_experiments(a: argparse.Namespace) -> int:
 
     policy, run = load_policy(a.run)
     remove_stale_temp_files(a.out)  # left by a killed earlier run into the same directory
-    report = run_experiments(policy, run, a.out, episodes=a.episodes)
+    report = run_experiments(policy, run, a.out, episodes=a.episodes,
+                             baseline=not a.no_baseline)
     print(report.markdown)
     print(f"wrote {report.path}")
     return 0
