@@ -2,6 +2,8 @@
 
 Episodes run in parallel over the batch axis; the loop runs over time only. An episode whose
 block centre leaves the domain stops there (failure, spec section 8); its state is frozen.
+The simulator that advances the episodes is pluggable (:class:`Simulator`): the quasi-static
+model by default, or another engine such as :class:`ttdp.sim.mujoco.MujocoSimulator`.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import torch
 
@@ -26,6 +29,8 @@ from .metrics import PRIMARY, EpisodeMetrics, SuccessCriterion, in_domain, in_to
 
 __all__ = [
     "Policy",
+    "Simulator",
+    "AnalyticSimulator",
     "DisturbanceScenario",
     "PAPER_DISTURBANCE",
     "RolloutResult",
@@ -66,6 +71,50 @@ class DisturbanceScenario:
 
 
 PAPER_DISTURBANCE = DisturbanceScenario()
+
+
+class Simulator(Protocol):
+    """What :func:`rollout` needs from a simulator of ``N`` episodes (states ``(., 6)`` float
+    ``[m, m, rad, m, m, face]``, actions ``(., 3)`` ``[m/s, m/s, face]``)."""
+
+    def reset(self, states: torch.Tensor) -> torch.Tensor:
+        """Start the episodes at ``states (N, 6)``; returns the states it actually holds."""
+        ...
+
+    def step(
+        self, index: torch.Tensor, states: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Advance episodes ``index (M,)`` long (current ``states (M, 6)``) by one ``dt`` under
+        ``actions (M, 3)``; returns ``(next_states (M, 6), mode (M,) long)``."""
+        ...
+
+    def disturb(
+        self, states: torch.Tensor, mask: torch.Tensor, q_dist: tuple[float, float, float],
+        absolute: bool = False,
+    ) -> torch.Tensor:  # fmt: skip
+        """Apply the spec 7(c) push to episodes ``mask (N,)`` bool; returns all ``(N, 6)``."""
+        ...
+
+
+class AnalyticSimulator:
+    """The quasi-static model of :mod:`ttdp.systems.pusher_slider` as a :class:`Simulator`."""
+
+    def __init__(self, params: PusherSliderParams) -> None:
+        self.params = params
+
+    def reset(self, states: torch.Tensor) -> torch.Tensor:
+        return states.clone()
+
+    def step(
+        self, index: torch.Tensor, states: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        return step_with_mode(states, actions, self.params, validate=False)
+
+    def disturb(
+        self, states: torch.Tensor, mask: torch.Tensor, q_dist: tuple[float, float, float],
+        absolute: bool = False,
+    ) -> torch.Tensor:  # fmt: skip
+        return disturb(states, self.params, q_dist, absolute=absolute, mask=mask)
 
 
 @dataclass(frozen=True)
@@ -119,10 +168,11 @@ def _run(
     scenario: DisturbanceScenario | None,
     trigger_step: torch.Tensor | None,
     reward_fn: bool,
+    sim: Simulator,
 ) -> tuple[RolloutResult, torch.Tensor]:
     n = x0.shape[0]
     dev, dt_ = x0.device, x0.dtype
-    x = x0.clone()
+    x = sim.reset(x0)
     minus1 = torch.full((n,), -1, dtype=torch.long, device=dev)
     alive = in_domain(x, params)
     exit_step = torch.where(alive, minus1, torch.zeros_like(minus1))
@@ -144,7 +194,7 @@ def _run(
         if trigger_step is not None:
             fire = (trigger_step == t) & alive
             if bool(fire.any()):
-                x = disturb(x, params, scenario.q_dist, absolute=scenario.absolute, mask=fire)
+                x = sim.disturb(x, fire, scenario.q_dist, absolute=scenario.absolute)
                 disturbed = torch.where(fire, torch.full_like(disturbed, t), disturbed)
                 if record:
                     traj[-1] = x.clone()
@@ -158,7 +208,7 @@ def _run(
         if bool(act.any()):
             xa = x[act]
             ua = check_actions(policy(xa), xa).to(dt_)
-            nxt, m = step_with_mode(xa, ua, params, validate=False)
+            nxt, m = sim.step(act.nonzero().squeeze(1), xa, ua)
             if reward_fn:
                 returns[act] += reward(xa, ua, params, validate=False)
             switches[act] += is_switch(xa, ua).long()
@@ -224,6 +274,7 @@ def rollout(
     stop_on_success: bool = False,
     disturbance: DisturbanceScenario | None = None,
     compute_reward: bool = True,
+    simulator: Simulator | None = None,
 ) -> RolloutResult:
     """Run episodes of ``policy`` from ``init_states`` in parallel (spec section 8 protocol).
 
@@ -239,12 +290,15 @@ def rollout(
         disturbance: apply the scenario of spec 7(c) (two passes; see
             :class:`DisturbanceScenario`).
         compute_reward: accumulate the stage rewards into ``returns``.
+        simulator: what advances the episodes (default :class:`AnalyticSimulator` of
+            ``params``); it is reset to ``init_states`` at the start of each pass.
 
     Returns:
         :class:`RolloutResult`.
     """
     x0 = check_states(init_states)
     n_steps = episode_steps(params) if n_steps is None else check_int("n_steps", n_steps, minimum=0)
+    sim = AnalyticSimulator(params) if simulator is None else simulator
     trigger = None
     if disturbance is not None:
         if not isinstance(disturbance, DisturbanceScenario):
@@ -254,12 +308,13 @@ def rollout(
         _, half = _run(
             policy, x0, params, n_steps, record=False, criterion=criterion,
             stop_on_success=False, scenario=disturbance, trigger_step=None, reward_fn=False,
+            sim=sim,
         )  # fmt: skip
         fallback = int(round(disturbance.fallback_time / params.dt))
         trigger = torch.where(half >= 0, half, torch.full_like(half, fallback))
     res, _ = _run(
         policy, x0, params, n_steps, record=record, criterion=criterion,
         stop_on_success=stop_on_success, scenario=disturbance, trigger_step=trigger,
-        reward_fn=compute_reward,
+        reward_fn=compute_reward, sim=sim,
     )  # fmt: skip
     return res

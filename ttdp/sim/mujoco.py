@@ -1,0 +1,314 @@
+"""The pusher-slider in MuJoCo: a stepper for the evaluation rollouts (``mujoco`` extra).
+
+:class:`MujocoSimulator` holds the full physics state of ``N`` episodes and advances the ones a
+rollout asks for by one control step (``params.dt``) of ``k`` physics substeps with the pusher's
+world velocity command held constant. It plugs into :func:`ttdp.sim.rollout` through its
+``simulator`` argument, so episodes, the disturbance, termination and the metrics follow exactly
+the protocol of the analytic model (:func:`rollout_mujoco`).
+
+Conventions (the 6-d state of :mod:`ttdp.systems.pusher_slider` read from the physics):
+``s_x, s_y`` are the block body's position, ``s_theta`` its yaw (wrapped), ``(p_x, p_y)`` the
+pusher centre in the frame of the current face, and ``c_c`` the face of the last action. A face
+switch moves (teleports) the pusher to the new face with the same face-frame coordinates, a
+small clearance off the face, and zero velocity, as the model's instantaneous switch does. The
+pusher's workspace is that of the model: after every step a pusher that slipped past a corner
+(``|p_y| > a``) or retreated below ``p_x_min`` is put back on the boundary of
+``[p_x_min, x_touch] x [-a, a]``. Episodes are batched with ``mujoco.rollout`` (one thread).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from ..systems.pusher_slider.dynamics import Mode, check_states
+from ..systems.pusher_slider.params import PusherSliderParams
+from .mujoco_model import DEFAULT_CONFIG, MujocoConfig, build_mjcf, substeps
+
+__all__ = ["MujocoSimulator", "rollout_mujoco", "open_loop", "require_mujoco"]
+
+_COS_B = np.array([1.0, 0.0, -1.0, 0.0])
+_SIN_B = np.array([0.0, 1.0, 0.0, -1.0])
+_CONTACT_BAND = 1e-3  # pusher within 1 mm of the face counts as touching (soft contact)
+_STICK_TOL = 1e-4  # |delta p_y| per control step below this: sticking [m]
+
+
+def require_mujoco():
+    """Import and return the ``mujoco`` module, or raise a clear error without the extra."""
+    try:
+        import mujoco
+        import mujoco.rollout  # noqa: F401
+    except ModuleNotFoundError as exc:  # pragma: no cover - only without the extra
+        raise ModuleNotFoundError(
+            "the MuJoCo backend needs the 'mujoco' extra: pip install -c constraints.txt "
+            "-e '.[mujoco]'",
+            name="mujoco",
+        ) from exc
+    return mujoco
+
+
+def _wrap(t: np.ndarray) -> np.ndarray:
+    return np.remainder(t + math.pi, 2.0 * math.pi) - math.pi
+
+
+def _rot(c: np.ndarray, s: np.ndarray, x: np.ndarray, y: np.ndarray):
+    return c * x - s * y, s * x + c * y
+
+
+class MujocoSimulator:
+    """Batched MuJoCo episodes of the pusher-slider (see the module docstring).
+
+    Args:
+        params: geometry, friction, load (the weighted block) and the control step ``dt``.
+        config: MuJoCo modelling choices.
+
+    Attributes:
+        model: the ``MjModel`` (one block, one pusher).
+        substeps: physics steps per control step; ``timestep = params.dt / substeps``.
+        physics: ``(N, nstate)`` float64 full physics states after :meth:`reset`.
+    """
+
+    def __init__(self, params: PusherSliderParams, config: MujocoConfig = DEFAULT_CONFIG) -> None:
+        mj = require_mujoco()
+        self._mj = mj
+        self.params, self.config = params, config
+        self.substeps, self.timestep = substeps(params, config)
+        self.model = mj.MjModel.from_xml_string(build_mjcf(params, config))
+        self._data = mj.MjData(self.model)
+        self._spec = mj.mjtState.mjSTATE_FULLPHYSICS
+        self.nstate = mj.mj_stateSize(self.model, self._spec)
+        nq = self.model.nq
+        jb = self.model.joint("block0_free")
+        self._qb = 1 + int(jb.qposadr[0])  # offsets into the state vector (time comes first)
+        self._qp = 1 + int(self.model.joint("pusher0_x").qposadr[0])
+        self._vb = 1 + nq + int(jb.dofadr[0])
+        self._vp = 1 + nq + int(self.model.joint("pusher0_x").dofadr[0])
+        self._rest_z, self._rest_tilt = self._settle()
+        self.physics = np.zeros((0, self.nstate))
+        self._face = np.zeros(0, dtype=np.int64)
+
+    # ----- set-up -----------------------------------------------------------------------------
+    def _settle(self) -> tuple[float, np.ndarray]:
+        """Rest height and tilt of the block alone (0.3 s of physics, pusher far away)."""
+        mj, m, d = self._mj, self.model, self._data
+        mj.mj_resetData(m, d)
+        d.qpos[self._qp - 1] = -0.5
+        for _ in range(int(round(0.3 / self.timestep))):
+            mj.mj_step(m, d)
+        q = d.qpos[self._qb - 1 + 3 : self._qb - 1 + 7].copy()
+        yaw = 2.0 * math.atan2(q[3], q[0])  # remove the (tiny) yaw, keep the tilt
+        inv = np.array([math.cos(yaw / 2), 0.0, 0.0, -math.sin(yaw / 2)])
+        tilt = np.empty(4)
+        mj.mju_mulQuat(tilt, inv, q)
+        return float(d.qpos[self._qb - 1 + 2]), tilt
+
+    def _block_quat(self, theta: np.ndarray) -> np.ndarray:
+        w, z = np.cos(theta / 2), np.sin(theta / 2)
+        t = self._rest_tilt  # yaw quaternion (w, 0, 0, z) times the rest tilt
+        return np.stack(
+            [w * t[0] - z * t[3], w * t[1] - z * t[2], w * t[2] + z * t[1], w * t[3] + z * t[0]],
+            axis=1,
+        )
+
+    def _place(self, phys: np.ndarray, pose: np.ndarray) -> None:
+        """Block at ``pose (M, 3)`` (at rest height, zero velocity)."""
+        b = self._qb
+        phys[:, b : b + 2] = pose[:, :2]
+        phys[:, b + 2] = self._rest_z
+        phys[:, b + 3 : b + 7] = self._block_quat(pose[:, 2])
+        phys[:, self._vb : self._vb + 6] = 0.0
+
+    def _put_pusher(self, phys: np.ndarray, face: np.ndarray, px: np.ndarray, py: np.ndarray):
+        """Pusher at face-frame ``(px, py)`` of ``face`` (off the face by the clearance), still."""
+        p = self.params
+        px = np.minimum(px, p.x_touch - self.config.switch_clearance)
+        sx, sy, th = self._pose(phys)
+        c, s = np.cos(th), np.sin(th)
+        fx, fy = _rot(_COS_B[face], _SIN_B[face], px, py)
+        wx, wy = _rot(c, s, fx, fy)
+        phys[:, self._qp] = sx + wx
+        phys[:, self._qp + 1] = sy + wy
+        phys[:, self._vp : self._vp + 2] = 0.0
+
+    # ----- read-out ---------------------------------------------------------------------------
+    def _pose(self, phys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        b = self._qb
+        q = phys[:, b + 3 : b + 7]
+        yaw = np.arctan2(
+            2.0 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1.0 - 2.0 * (q[:, 2] ** 2 + q[:, 3] ** 2)
+        )
+        return phys[:, b], phys[:, b + 1], yaw
+
+    def _pusher_local(self, phys: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sx, sy, th = self._pose(phys)
+        dx, dy = phys[:, self._qp] - sx, phys[:, self._qp + 1] - sy
+        c, s = np.cos(th), np.sin(th)
+        bx, by = _rot(c, -s, dx, dy)
+        return _rot(_COS_B[face], -_SIN_B[face], bx, by)
+
+    def _states(self, phys: np.ndarray, face: np.ndarray) -> np.ndarray:
+        sx, sy, th = self._pose(phys)
+        px, py = self._pusher_local(phys, face)
+        return np.stack([sx, sy, _wrap(th), px, py, face.astype(np.float64)], axis=1)
+
+    def states(self) -> torch.Tensor:
+        """``(N, 6)`` float64 states of all episodes ``[m, m, rad, m, m, face]``."""
+        return torch.from_numpy(self._states(self.physics, self._face))
+
+    # ----- the stepper protocol of ttdp.sim.rollout --------------------------------------------
+    def reset(self, states: torch.Tensor) -> torch.Tensor:
+        """Start ``N`` episodes at ``states (N, 6)``: block at rest, pusher still at ``(p_x,
+        p_y)`` on face ``c_c`` (``p_x`` kept at least the clearance off the face).
+
+        Returns:
+            ``(N, 6)`` the states read back from the physics, dtype/device of ``states``.
+        """
+        x = check_states(states)
+        xn = x.detach().cpu().double().numpy()
+        n = xn.shape[0]
+        phys = np.zeros((n, self.nstate))
+        init = np.empty(self.nstate)
+        self._mj.mj_resetData(self.model, self._data)
+        self._mj.mj_getState(self.model, self._data, init, self._spec)
+        phys[:] = init
+        self._place(phys, xn[:, :3])
+        self._face = np.rint(xn[:, 5]).astype(np.int64)
+        self._put_pusher(phys, self._face, xn[:, 3], xn[:, 4])
+        self.physics = phys
+        return self._out(self._states(phys, self._face), x)
+
+    @staticmethod
+    def _out(a: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+        return torch.from_numpy(a).to(device=like.device, dtype=like.dtype)
+
+    def step(
+        self, index: torch.Tensor, states: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Advance episodes ``index (M,)`` by one control step under ``actions (M, 3)``.
+
+        ``states`` (the rollout's copy) is only used for dtype and device: the physics is the
+        state. Returns ``(next_states (M, 6), mode (M,) long)``; the mode is read from the
+        pusher's motion on the face (:class:`~ttdp.systems.pusher_slider.Mode`: free when not
+        touching at the end of the step, otherwise stick or slide by the change of ``p_y``).
+        """
+        p = self.params
+        idx = index.detach().cpu().numpy().astype(np.int64)
+        u = actions.detach().cpu().double().numpy()
+        phys = self.physics[idx]
+        old_face = self._face[idx]
+        face = np.rint(u[:, 2]).astype(np.int64)
+        sw = face != old_face
+        if sw.any():  # teleport to the new face, same face-frame coordinates
+            px, py = self._pusher_local(phys[sw], old_face[sw])
+            sub = phys[sw]
+            self._put_pusher(sub, face[sw], px, np.clip(py, -p.half_side, p.half_side))
+            phys[sw] = sub
+        _, py0 = self._pusher_local(phys, face)
+        _, _, th = self._pose(phys)
+        ang = th + np.arctan2(_SIN_B[face], _COS_B[face])
+        vx, vy = _rot(np.cos(ang), np.sin(ang), u[:, 0], u[:, 1])
+        ctrl = np.stack([vx, vy], axis=1)[:, None, :]
+        out, _ = self._mj.rollout.rollout(
+            self.model, self._data, phys, np.repeat(ctrl, self.substeps, axis=1),
+            skip_checks=False,
+        )  # fmt: skip
+        phys = np.ascontiguousarray(out[:, -1, :])
+        px, py = self._pusher_local(phys, face)
+        off = (np.abs(py) > p.half_side) | (px < p.p_x_min)
+        if off.any():  # keep the pusher in the model's workspace
+            sub = phys[off]
+            self._put_pusher(
+                sub, face[off], np.maximum(px[off], p.p_x_min), np.clip(py[off], *p.p_y_bounds)
+            )
+            phys[off] = sub
+            px, py = self._pusher_local(phys, face)
+        self.physics[idx] = phys
+        self._face[idx] = face
+        touching = px >= p.x_touch - _CONTACT_BAND
+        dpy = py - py0
+        mode = np.where(
+            ~touching | (u[:, 0] <= 0.0),
+            int(Mode.FREE),
+            np.where(
+                np.abs(dpy) <= _STICK_TOL,
+                int(Mode.STICK),
+                np.where(dpy > 0, int(Mode.SLIDE_UP), int(Mode.SLIDE_DOWN)),
+            ),
+        )
+        nxt = self._out(self._states(phys, face), states)
+        return nxt, torch.from_numpy(mode.astype(np.int64)).to(states.device)
+
+    def disturb(
+        self, states: torch.Tensor, mask: torch.Tensor, q_dist: tuple[float, float, float],
+        absolute: bool = False,
+    ) -> torch.Tensor:  # fmt: skip
+        """The external push of spec 7(c) on episodes ``mask (N,)``: block pose moved by (or
+        to) ``q_dist`` and at rest, pusher knocked to ``p_x_min`` with ``p_y`` and the face kept.
+
+        Returns:
+            ``(N, 6)`` all episodes' states after it, dtype/device of ``states``.
+        """
+        m = mask.detach().cpu().numpy().astype(bool)
+        if m.any():
+            phys = self.physics[m]
+            face = self._face[m]
+            _, py = self._pusher_local(phys, face)
+            sx, sy, th = self._pose(phys)
+            q = np.asarray(q_dist, dtype=np.float64)
+            if absolute:
+                pose = np.broadcast_to(q, (phys.shape[0], 3)).copy()
+            else:
+                pose = np.stack([sx + q[0], sy + q[1], th + q[2]], axis=1)
+            pose[:, 2] = _wrap(pose[:, 2])
+            self._place(phys, pose)
+            py = np.clip(py, *self.params.p_y_bounds)
+            self._put_pusher(phys, face, np.full_like(py, self.params.p_x_min), py)
+            self.physics[m] = phys
+        return self._out(self._states(self.physics, self._face), states)
+
+
+def rollout_mujoco(
+    policy, init_states: torch.Tensor, params: PusherSliderParams,
+    config: MujocoConfig = DEFAULT_CONFIG, **kwargs,
+):  # fmt: skip
+    """:func:`ttdp.sim.rollout` with MuJoCo as the simulator (same protocol and metrics).
+
+    Args:
+        policy: ``(M, 6) -> (M, 3)`` deterministic feedback law.
+        init_states: ``(N, 6)`` float ``[m, m, rad, m, m, face]``.
+        params: model parameters (geometry, friction, load, ``dt``).
+        config: MuJoCo modelling choices.
+        **kwargs: passed to :func:`ttdp.sim.rollout` (``n_steps``, ``record``, ``disturbance``).
+
+    Returns:
+        :class:`~ttdp.sim.RolloutResult`.
+    """
+    from .rollout import rollout
+
+    return rollout(policy, init_states, params, simulator=MujocoSimulator(params, config), **kwargs)
+
+
+def open_loop(
+    init_states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams,
+    config: MujocoConfig = DEFAULT_CONFIG,
+) -> torch.Tensor:  # fmt: skip
+    """Open-loop pushes in MuJoCo.
+
+    Args:
+        init_states: ``(N, 6)`` float start states.
+        actions: ``(T, N, 3)`` float actions ``[v_n, v_t, c_n]`` per control step.
+        params: model parameters; config: modelling choices.
+
+    Returns:
+        ``(T + 1, N, 6)`` read-out states (not projected; the angle wrapped).
+    """
+    sim = MujocoSimulator(params, config)
+    x = sim.reset(init_states)
+    idx = torch.arange(x.shape[0])
+    out = [x]
+    for u in actions.unbind(0):
+        x, _ = sim.step(idx, x, u)
+        out.append(x)
+    return torch.stack(out)
