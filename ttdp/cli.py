@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 PRESETS = ("tiny", "quick", "paper")
 DTYPES = ("float64", "float32")
+SIMS = ("model", "mujoco")
 
 
 def _err(msg: str) -> None:
@@ -76,6 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=None,
                    help="seed of the initial states (default: the set's fixed seed)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.add_argument("--sim", choices=SIMS, default="model",
+                   help="simulator of the episodes: the quasi-static model or MuJoCo "
+                        "(the 'mujoco' extra)")
 
     s = sub.add_parser("simulate", help="one closed-loop episode, drawn to PNG and/or GIF")
     s.add_argument("run", metavar="RUN_DIR")
@@ -87,6 +91,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--gif", default=None, help="write an animation here")
     s.add_argument("--png", default=None, help="write a trajectory figure here")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--sim", choices=SIMS, default="model",
+                   help="simulator: the quasi-static model or MuJoCo (drawn by MuJoCo's renderer)")
 
     x = sub.add_parser("experiments", help="the paper's results in simulation (report + figures)")
     x.add_argument("run", metavar="RUN_DIR")
@@ -183,15 +189,20 @@ def _metrics_dict(res) -> dict:
 def _cmd_evaluate(a: argparse.Namespace) -> int:
     from .runs import evaluate_policy, load_policy
 
+    if _mujoco_missing(a):
+        return 2
     policy, run = load_policy(a.run)
     t0 = time.perf_counter()
-    res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed)
+    res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed,
+                          sim=a.sim)
     d = {"run": str(run.path), "preset": run.preset.name, "set": a.which, "seed": a.seed,
+         "sim": a.sim,
          **_metrics_dict(res), "seconds": time.perf_counter() - t0}
     if a.json:
         print(json.dumps(_finite(d)))
         return 0
-    print(f"{d['n']} episodes, set {a.which!r}, preset {run.preset.name!r} ({d['seconds']:.1f} s)")
+    print(f"{d['n']} episodes, set {a.which!r}, preset {run.preset.name!r}, simulator {a.sim!r} "
+          f"({d['seconds']:.1f} s)")
     print(f"  success (primary: |x|,|y| <= 3 cm, |theta| <= 15 deg): "
           f"{100 * d['success_rate']:.1f}%")
     print(f"  success (strict: ||(x,y)|| <= 2 cm, |theta| <= 0.1 rad): "
@@ -206,6 +217,15 @@ def _cmd_evaluate(a: argparse.Namespace) -> int:
     return 0
 
 
+def _mujoco_missing(a: argparse.Namespace) -> bool:
+    import importlib.util
+
+    if a.sim == "mujoco" and importlib.util.find_spec("mujoco") is None:
+        _err("--sim mujoco needs the 'mujoco' extra: pip install -c constraints.txt -e '.[mujoco]'")
+        return True
+    return False
+
+
 def _finite(d: dict) -> dict:
     import math
 
@@ -216,6 +236,10 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
     from .experiments import simulate_episode
     from .runs import load_policy
 
+    if _mujoco_missing(a):
+        return 2
+    if a.sim == "mujoco":
+        from .mujoco_runs import simulate_episode_mujoco as simulate_episode
     policy, run = load_policy(a.run)
     out = simulate_episode(policy, run.preset, tuple(a.init), weight=a.weight, disturb=a.disturb,
                            seconds=a.seconds, gif=a.gif, png=a.png)

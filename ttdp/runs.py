@@ -48,6 +48,8 @@ RUN_FILE = "run.json"
 CHECKPOINT_FILE = "checkpoint.pt"
 SOLUTION_FILE = "solution.pt"
 HISTORY_FILE = "history.json"
+SIMULATORS = ("model", "mujoco")
+"""Simulators of :func:`evaluate_policy`: the quasi-static model, or MuJoCo (``mujoco`` extra)."""
 SYSTEMS = ("pusher",)
 
 
@@ -168,6 +170,7 @@ def evaluate_policy(
     seed: int | None = None,
     params=None,
     disturbance=None,
+    sim: str = "model",
 ):
     """Closed-loop rollouts from a seeded initial-state set (spec section 8).
 
@@ -179,13 +182,24 @@ def evaluate_policy(
         seed: generator seed; ``None`` uses the set's fixed seed.
         params: model to evaluate on (default: the training model).
         disturbance: optional :class:`~ttdp.sim.DisturbanceScenario`.
+        sim: ``"model"`` (the quasi-static model) or ``"mujoco"`` (:mod:`ttdp.sim.mujoco`, the
+            ``mujoco`` extra), the simulator of the episodes.
 
     Returns:
         :class:`~ttdp.sim.RolloutResult` (trajectories not recorded).
     """
     params = preset.params if params is None else params
     x0 = initial_states(which, n=episodes, seed=seed, params=params)
-    return rollout(policy, x0, params, record=False, disturbance=disturbance)
+    if sim not in SIMULATORS:
+        raise ValueError(f"argument 'sim': expected one of {SIMULATORS}, got {sim!r}")
+    simulator = None
+    if sim == "mujoco":
+        from .sim.mujoco import MujocoSimulator
+
+        simulator = MujocoSimulator(params)
+    return rollout(
+        policy, x0, params, record=False, disturbance=disturbance, simulator=simulator
+    )
 
 
 def load_solution(run: RunInfo) -> Solution:

@@ -19,6 +19,7 @@ pusher's workspace is that of the model: after every step a pusher that slipped 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import torch
@@ -36,7 +37,12 @@ _STICK_TOL = 1e-4  # |delta p_y| per control step below this: sticking [m]
 
 
 def require_mujoco():
-    """Import and return the ``mujoco`` module, or raise a clear error without the extra."""
+    """Import and return the ``mujoco`` module, or raise a clear error without the extra.
+
+    Sets ``MUJOCO_GL=egl`` first when unset: MuJoCo reads it once, at import, and rendering is
+    headless here (``osmesa`` is the software alternative).
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import mujoco
         import mujoco.rollout  # noqa: F401
