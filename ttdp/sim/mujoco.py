@@ -8,7 +8,9 @@ the protocol of the analytic model (:func:`rollout_mujoco`).
 
 Conventions (the 6-d state of :mod:`ttdp.systems.pusher_slider` read from the physics):
 ``s_x, s_y`` are the block body's position, ``s_theta`` its yaw (wrapped), ``(p_x, p_y)`` the
-pusher centre in the frame of the current face, and ``c_c`` the face of the last action. A face
+pusher centre in the frame of the current face (``p_x`` reads ``x_touch`` while the pusher is
+within 0.3 mm of the face or pressing into it: the contact is soft), and ``c_c`` the face of the
+last action. A face
 switch moves (teleports) the pusher to the new face with the same face-frame coordinates, a
 small clearance off the face, and zero velocity, as the model's instantaneous switch does. The
 pusher's workspace is that of the model: after every step a pusher that slipped past a corner
@@ -32,7 +34,7 @@ __all__ = ["MujocoSimulator", "rollout_mujoco", "open_loop", "require_mujoco"]
 
 _COS_B = np.array([1.0, 0.0, -1.0, 0.0])
 _SIN_B = np.array([0.0, 1.0, 0.0, -1.0])
-_CONTACT_BAND = 1e-3  # pusher within 1 mm of the face counts as touching (soft contact)
+_CONTACT_BAND = 3e-4  # pusher within 0.3 mm of the face counts as touching [m]
 _STICK_TOL = 1e-4  # |delta p_y| per control step below this: sticking [m]
 
 
@@ -157,6 +159,8 @@ class MujocoSimulator:
     def _states(self, phys: np.ndarray, face: np.ndarray) -> np.ndarray:
         sx, sy, th = self._pose(phys)
         px, py = self._pusher_local(phys, face)
+        xt = self.params.x_touch  # touching (soft contact, or the switch clearance) reads x_touch
+        px = np.where(px >= xt - _CONTACT_BAND, xt, px)
         return np.stack([sx, sy, _wrap(th), px, py, face.astype(np.float64)], axis=1)
 
     def states(self) -> torch.Tensor:
