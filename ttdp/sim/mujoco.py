@@ -128,10 +128,13 @@ class MujocoSimulator:
         phys[:, b + 3 : b + 7] = self._block_quat(pose[:, 2])
         phys[:, self._vb : self._vb + 6] = 0.0
 
-    def _put_pusher(self, phys: np.ndarray, face: np.ndarray, px: np.ndarray, py: np.ndarray):
-        """Pusher at face-frame ``(px, py)`` of ``face`` (off the face by the clearance), still."""
+    def _put_pusher(
+        self, phys: np.ndarray, face: np.ndarray, px: np.ndarray, py: np.ndarray,
+        clearance: float = 0.0,
+    ):  # fmt: skip
+        """Pusher at face-frame ``(px, py)`` of ``face``, at least ``clearance`` off it, still."""
         p = self.params
-        px = np.minimum(px, p.x_touch - self.config.switch_clearance)
+        px = np.minimum(px, p.x_touch - clearance)
         sx, sy, th = self._pose(phys)
         c, s = np.cos(th), np.sin(th)
         fx, fy = _rot(_COS_B[face], _SIN_B[face], px, py)
@@ -170,7 +173,7 @@ class MujocoSimulator:
     # ----- the stepper protocol of ttdp.sim.rollout --------------------------------------------
     def reset(self, states: torch.Tensor) -> torch.Tensor:
         """Start ``N`` episodes at ``states (N, 6)``: block at rest, pusher still at ``(p_x,
-        p_y)`` on face ``c_c`` (``p_x`` kept at least the clearance off the face).
+        p_y)`` on face ``c_c`` (``p_x = x_touch``: just touching).
 
         Returns:
             ``(N, 6)`` the states read back from the physics, dtype/device of ``states``.
@@ -213,7 +216,8 @@ class MujocoSimulator:
         if sw.any():  # teleport to the new face, same face-frame coordinates
             px, py = self._pusher_local(phys[sw], old_face[sw])
             sub = phys[sw]
-            self._put_pusher(sub, face[sw], px, np.clip(py, -p.half_side, p.half_side))
+            py = np.clip(py, -p.half_side, p.half_side)
+            self._put_pusher(sub, face[sw], px, py, self.config.switch_clearance)
             phys[sw] = sub
         _, py0 = self._pusher_local(phys, face)
         _, _, th = self._pose(phys)

@@ -65,7 +65,7 @@ class MujocoConfig:
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     impratio: float = 10.0
     noslip_iterations: int = 0
-    switch_clearance: float = 2e-4
+    switch_clearance: float = 5e-5
     weight_height: float = 0.015
 
     def __post_init__(self) -> None:

@@ -1,0 +1,65 @@
+"""Success of a trained policy in the quasi-static model and in MuJoCo, side by side.
+
+For each initial-state set and scenario (nominal, the off-centre weight of spec 7b, the mid-run
+disturbance of spec 7c) the same seeded starts run in both simulators with the same protocol
+(50 s episodes, termination on leaving the domain, primary and strict success). Results go to
+a JSON file, rewritten after every row so that a long run can be read while it goes::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/eval_mujoco.py RUN_DIR --episodes 1000 \\
+        --out benchmarks/eval_mujoco.json [--rows full:nominal,central:nominal,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ttdp._io import atomic_write_text  # noqa: E402
+from ttdp.runs import evaluate_policy, load_policy  # noqa: E402
+from ttdp.sim import PAPER_DISTURBANCE  # noqa: E402
+from ttdp.systems.pusher_slider import with_load  # noqa: E402
+
+ROWS = "full:nominal,central:nominal,full:weight,central:weight,full:disturb,central:disturb"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", help="run directory")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "eval_mujoco.json"))
+    ap.add_argument("--rows", default=ROWS, help="comma-separated SET:SCENARIO")
+    ap.add_argument("--sims", default="model,mujoco")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    policy, run = load_policy(args.run)
+    out = {"run": str(run.path), "preset": run.preset.name, "episodes": args.episodes,
+           "rows": []}  # fmt: skip
+    for row in args.rows.split(","):
+        which, scen = row.split(":")
+        params = with_load(run.preset.params) if scen == "weight" else run.preset.params
+        dist = PAPER_DISTURBANCE if scen == "disturb" else None
+        for sim in args.sims.split(","):
+            t0 = time.perf_counter()
+            res = evaluate_policy(policy, run.preset, episodes=args.episodes, which=which,
+                                  params=params, disturbance=dist, sim=sim)  # fmt: skip
+            m = res.metrics.as_dict()
+            rec = {"set": which, "scenario": scen, "sim": sim, **m,
+                   "seconds": time.perf_counter() - t0}  # fmt: skip
+            out["rows"].append(rec)
+            atomic_write_text(json.dumps(out, indent=1) + "\n", args.out)
+            print(f"{which:8s} {scen:8s} {sim:7s} success {100 * m['success_rate']:5.1f}%  "
+                  f"strict {100 * m['strict_success_rate']:5.1f}%  left "
+                  f"{100 * m['left_domain_rate']:4.1f}%  ({rec['seconds']:.0f} s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
