@@ -281,7 +281,7 @@ def render(res: dict) -> str:
         "## Reading the numbers",
         "",
         "- Centre pushes agree to a fraction of a millimetre; the residual is the approach "
-        "(soft contact, 0.2 mm switch clearance) and the velocity actuator's lag.",
+        "(soft contact) and the velocity actuator's lag.",
         "- Off-centre pushes turn the block faster in MuJoCo than the ellipsoidal limit "
         "surface predicts, and MuJoCo's pusher starts slipping at smaller |p_y|; the fitted "
         "(c, mu_p) absorb most of that, which is what a policy trained on the nominal model "
