@@ -154,3 +154,21 @@ def test_disturbed_rollout_applies_the_push_once():
     assert k > 0
     jump = res.states[k, 0, :2] - res.states[k - 1, 0, :2]
     assert float(jump[0]) == pytest.approx(0.1, abs=5e-3)
+
+
+def test_free_steps_without_physics_match_the_physics():
+    import dataclasses
+
+    x0 = _x([0.1, 0.0, 0.3, PAPER.x_touch, 0.02, 0.0])
+    seq = [[0.05, 0.0, 0.0]] * 6 + [[-0.05, 0.02, 0.0]] * 3 + [[0.0, 0.01, 0.0]] * 4
+    u = torch.tensor(seq, dtype=F64)[:, None]
+    full = MujocoConfig(skip_free_steps=False)
+    a, b = open_loop(x0, u, PAPER), open_loop(x0, u, PAPER, full)
+    # the pusher's velocity lag (mass / kv) is all that differs: micrometres
+    assert torch.allclose(a, b, atol=1e-5)
+    sim = MujocoSimulator(PAPER)
+    sim.reset(x0)
+    for k in range(u.shape[0]):
+        sim.step(torch.tensor([0]), x0, u[k])
+    assert sim.steps_skipped >= 4 and sim.steps_simulated >= 6
+    assert dataclasses.replace(full, skip_free_steps=True) == MujocoConfig()

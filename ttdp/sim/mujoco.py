@@ -16,6 +16,10 @@ small clearance off the face, and zero velocity, as the model's instantaneous sw
 pusher's workspace is that of the model: after every step a pusher that slipped past a corner
 (``|p_y| > a``) or retreated below ``p_x_min`` is put back on the boundary of
 ``[p_x_min, x_touch] x [-a, a]``. Episodes are batched with ``mujoco.rollout`` (one thread).
+A step in which the block is at rest and the pusher's straight path stays clear of the block
+(more than 1 mm behind the face line) needs no physics: the pusher is moved by ``v dt`` and the
+block left as it is (``MujocoConfig.skip_free_steps``; after reaching the goal most steps are
+such, so this makes 50 s episodes several times cheaper).
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ _COS_B = np.array([1.0, 0.0, -1.0, 0.0])
 _SIN_B = np.array([0.0, 1.0, 0.0, -1.0])
 _CONTACT_BAND = 3e-4  # pusher within 0.3 mm of the face counts as touching [m]
 _STICK_TOL = 1e-4  # |delta p_y| per control step below this: sticking [m]
+_FREE_MARGIN = 1e-3  # a pusher path this far off the face cannot touch the block [m]
+_REST_LIN, _REST_ANG = 1e-4, 1e-3  # block speeds below these count as at rest [m/s, rad/s]
 
 
 def require_mujoco():
@@ -96,6 +102,8 @@ class MujocoSimulator:
         self._rest_z, self._rest_tilt = self._settle()
         self.physics = np.zeros((0, self.nstate))
         self._face = np.zeros(0, dtype=np.int64)
+        self.steps_simulated = 0  # episode-steps run in MuJoCo / moved without physics
+        self.steps_skipped = 0
 
     # ----- set-up -----------------------------------------------------------------------------
     def _settle(self) -> tuple[float, np.ndarray]:
@@ -196,6 +204,19 @@ class MujocoSimulator:
     def _out(a: np.ndarray, like: torch.Tensor) -> torch.Tensor:
         return torch.from_numpy(a).to(device=like.device, dtype=like.dtype)
 
+    def _free_steps(self, phys: np.ndarray, px0: np.ndarray, v_n: np.ndarray) -> np.ndarray:
+        """Episodes whose step needs no physics: the block is at rest and the pusher's whole
+        path lies in the half-plane ``x_F <= x_touch - margin`` of its face, which the block
+        does not reach (start and end of the straight path are there, and it is convex)."""
+        if not self.config.skip_free_steps:
+            return np.zeros(phys.shape[0], dtype=bool)
+        lim = self.params.x_touch - _FREE_MARGIN
+        vb = phys[:, self._vb : self._vb + 6]
+        rest = (np.abs(vb[:, :3]).max(axis=1) <= _REST_LIN) & (
+            np.abs(vb[:, 3:]).max(axis=1) <= _REST_ANG
+        )
+        return rest & (px0 <= lim) & (px0 + self.params.dt * v_n <= lim)
+
     def step(
         self, index: torch.Tensor, states: torch.Tensor, actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -219,16 +240,28 @@ class MujocoSimulator:
             py = np.clip(py, -p.half_side, p.half_side)
             self._put_pusher(sub, face[sw], px, py, self.config.switch_clearance)
             phys[sw] = sub
-        _, py0 = self._pusher_local(phys, face)
+        px0, py0 = self._pusher_local(phys, face)
         _, _, th = self._pose(phys)
         ang = th + np.arctan2(_SIN_B[face], _COS_B[face])
         vx, vy = _rot(np.cos(ang), np.sin(ang), u[:, 0], u[:, 1])
-        ctrl = np.stack([vx, vy], axis=1)[:, None, :]
-        out, _ = self._mj.rollout.rollout(
-            self.model, self._data, phys, np.repeat(ctrl, self.substeps, axis=1),
-            skip_checks=False,
-        )  # fmt: skip
-        phys = np.ascontiguousarray(out[:, -1, :])
+        ctrl = np.stack([vx, vy], axis=1)
+        skip = self._free_steps(phys, px0, u[:, 0])
+        if skip.any():  # clear of the block, which is at rest: the pusher just moves
+            sub = phys[skip]
+            sub[:, 0] += p.dt
+            sub[:, self._qp : self._qp + 2] += p.dt * ctrl[skip]
+            sub[:, self._vp : self._vp + 2] = ctrl[skip]
+            sub[:, self._vb : self._vb + 6] = 0.0  # below the rest thresholds: at rest
+            phys[skip] = sub
+        run = ~skip
+        if run.any():
+            out, _ = self._mj.rollout.rollout(
+                self.model, self._data, np.ascontiguousarray(phys[run]),
+                np.repeat(ctrl[run][:, None, :], self.substeps, axis=1),
+            )  # fmt: skip
+            phys[run] = out[:, -1, :]
+        self.steps_simulated += int(run.sum())
+        self.steps_skipped += int(skip.sum())
         px, py = self._pusher_local(phys, face)
         off = (np.abs(py) > p.half_side) | (px < p.p_x_min)
         if off.any():  # keep the pusher in the model's workspace

@@ -50,6 +50,8 @@ class MujocoConfig:
         noslip_iterations: MuJoCo's noslip post-solver iterations (0: off).
         switch_clearance: gap left between pusher and face when it is moved to another face.
         weight_height: height of the weight's centre above the block's top face.
+        skip_free_steps: move the pusher without physics in steps where it cannot touch the
+            block and the block is at rest (see :mod:`ttdp.sim.mujoco`).
     """
 
     support_grid: int = 7
@@ -67,6 +69,7 @@ class MujocoConfig:
     noslip_iterations: int = 0
     switch_clearance: float = 5e-5
     weight_height: float = 0.015
+    skip_free_steps: bool = True
 
     def __post_init__(self) -> None:
         check_int("support_grid", self.support_grid, minimum=1)
