@@ -172,3 +172,24 @@ def test_free_steps_without_physics_match_the_physics():
         sim.step(torch.tensor([0]), x0, u[k])
     assert sim.steps_skipped >= 4 and sim.steps_simulated >= 6
     assert dataclasses.replace(full, skip_free_steps=True) == MujocoConfig()
+
+
+def test_mujoco_step_is_a_picklable_transition_and_builds_a_problem():
+    import pickle
+
+    from ttdp.dp.executors import DistributedStep
+    from ttdp.presets import get_train_preset
+    from ttdp.sim.mujoco_step import MujocoStep, make_mujoco_problem
+
+    x = _x([0.0, 0.0, 0.0, PAPER.x_touch, 0.0, 0.0], [0.1, 0.1, 1.0, -0.08, 0.01, 3.0])
+    u = _x([0.05, 0.0, 0.0], [0.02, 0.0, 3.0])
+    f = pickle.loads(pickle.dumps(MujocoStep(PAPER)))
+    nxt = f(x, u)
+    assert torch.equal(nxt, open_loop(x, u[None], PAPER)[1])
+    # from rest, the first step overshoots v dt a little (the block is launched by the soft
+    # contact, then slides ahead of the pusher): see docs/mujoco.md
+    assert 0.9 < float(nxt[0, 0]) / (0.05 * PAPER.dt) < 1.4
+    assert torch.equal(DistributedStep(f, chunk_size=1)(x, u), nxt)
+    preset = get_train_preset("tiny")
+    problem, step = make_mujoco_problem(preset.grids, preset.params)
+    assert problem.name == "pusher_slider_mujoco" and step.stats.points > 0  # the probe ran
