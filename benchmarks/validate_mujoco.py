@@ -4,7 +4,7 @@ Writes ``docs/mujoco_validation.md`` (tables) and ``benchmarks/validate_mujoco.j
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/validate_mujoco.py
 
-Each case is a constant command held for ``steps`` control steps (0.025 s each) from a block at
+Each case is a constant command held for 40 control steps (0.025 s each, 1 s) from a block at
 the origin; the face-switch case pushes on face 0, then on face 1. Agreement is the final
 position difference and angle difference, and the ratio of the block's rotation.
 """
@@ -43,7 +43,7 @@ def cases():
     wy = with_load(PAPER, offset=(0.0, 0.02))
     return [
         ("straight (centre, face 0)", PAPER, [0, 0, 0, XT, 0.0, 0], const([0.05, 0, 0], 40)),
-        ("straight at 0.1 m/s", PAPER, [0, 0, 0, XT, 0.0, 0], const([0.1, 0, 0], 20)),
+        ("straight at 0.1 m/s", PAPER, [0, 0, 0, XT, 0.0, 0], const([0.1, 0, 0], 40)),
         ("off-centre p_y = 2 cm (sticks)", PAPER, [0, 0, 0, XT, 0.02, 0], const([0.05, 0, 0], 40)),
         ("off-centre p_y = -1 cm, face 3", PAPER, [0, 0, 0, XT, -0.01, 3],
          const([0.05, 0, 3], 40)),
@@ -92,28 +92,36 @@ def compare(mj: torch.Tensor, qs: torch.Tensor, x0: torch.Tensor) -> dict[str, f
 
 
 def fit(runs, c_grid, mu_grid, angle_scale: float) -> tuple[float, float, float]:
-    """Least squares over all steps of all (unweighted) cases: ``sum ||dpos||^2 +
-    (angle_scale * dtheta)^2``; returns ``(c, mu_p, rms)``."""
+    """Least squares over all steps of the unweighted cases (all ``T`` steps long): ``sum
+    ||dpos||^2 + (angle_scale * dtheta)^2``; returns ``(c, mu_p, rms)``."""
+    sel = [r for r in runs if not r[1].weighted]
+    x0 = torch.stack([r[2] for r in sel])  # (N, 6)
+    u = torch.stack([r[3] for r in sel], dim=1)  # (T, N, 3)
+    mj = torch.stack([r[4] for r in sel], dim=1)  # (T+1, N, 6)
     best = (math.inf, None, None)
     for c in c_grid:
         for mu in mu_grid:
-            err, cnt = 0.0, 0
-            for _, params, x0, u, mj in runs:
-                if params.weighted:
-                    continue
-                try:
-                    p = replace(params, c_override=float(c), mu_p=float(mu))
-                except ValueError:
-                    continue
-                qs = model_traj(p, x0[None], u[:, None])[:, 0]
-                e = (mj[:, :2] - qs[:, :2]).pow(2).sum(1) + (
-                    angle_scale * _angle_diff(mj[:, 2], qs[:, 2])
-                ).pow(2)
-                err += float(e.sum())
-                cnt += e.numel()
+            try:
+                p = replace(PAPER, c_override=float(c), mu_p=float(mu))
+            except ValueError:
+                continue
+            qs = model_traj(p, x0, u)
+            e = (mj[..., :2] - qs[..., :2]).pow(2).sum(-1) + (
+                angle_scale * _angle_diff(mj[..., 2], qs[..., 2])
+            ).pow(2)
+            err = float(e.mean())
             if err < best[0]:
-                best = (err, float(c), float(mu), cnt)
-    return best[1], best[2], math.sqrt(best[0] / best[3])
+                best = (err, float(c), float(mu))
+    return best[1], best[2], math.sqrt(best[0])
+
+
+def _refine(runs, a: float) -> tuple[float, float, float]:
+    c, mu, rms = fit(runs, torch.linspace(0.030, 0.066, 13).tolist(),
+                     torch.linspace(0.12, 0.48, 13).tolist(), a)  # fmt: skip
+    for dc, dmu in ((0.003, 0.03), (0.0006, 0.006)):
+        c, mu, rms = fit(runs, torch.linspace(c - dc, c + dc, 7).tolist(),
+                         torch.linspace(mu - dmu, mu + dmu, 7).tolist(), a)  # fmt: skip
+    return c, mu, rms
 
 
 def _fmt(v: float, nd: int = 2) -> str:
@@ -137,15 +145,7 @@ def main(argv=None) -> int:
         rows.append(r)
         runs.append((name, params, x0, u, mj))
     a = PAPER.half_side
-    c_grid = torch.linspace(0.030, 0.060, 31).tolist()
-    mu_grid = torch.linspace(0.15, 0.45, 31).tolist()
-    c0, mu0, _ = fit(runs, c_grid, mu_grid, a)
-    c_f, mu_f, rms_f = fit(
-        runs,
-        torch.linspace(c0 - 0.001, c0 + 0.001, 11).tolist(),
-        torch.linspace(mu0 - 0.01, mu0 + 0.01, 11).tolist(),
-        a,
-    )
+    c_f, mu_f, rms_f = _refine(runs, a)
     _, _, rms_nom = fit(runs, [PAPER.c], [PAPER.mu_p], a)
     fitted = replace(PAPER, c_override=c_f, mu_p=mu_f)
     fit_rows = []
