@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     for name, params, x0, u, mj in runs:
         p = replace(params, mu_p=mu_f, c_override=None if params.weighted else c_f)
         qs = model_traj(p, x0[None], u[:, None])[:, 0]
-        fit_rows.append({"case": name, **compare(mj, qs, x0)})
+        fit_rows.append({"case": name, "seconds": u.shape[0] * params.dt, **compare(mj, qs, x0)})
     # sensitivity of the off-centre rotation to the support grid and the physics step
     x0 = torch.tensor([0, 0, 0, XT, 0.02, 0], dtype=F64)
     u = torch.tensor([0.05, 0.0, 0.0], dtype=F64).expand(40, 3).clone()
@@ -280,15 +280,22 @@ def render(res: dict) -> str:
         "",
         "## Reading the numbers",
         "",
-        "- Centre pushes agree to a fraction of a millimetre; the residual is the approach "
-        "(soft contact) and the velocity actuator's lag.",
+        "- Centre pushes agree to a fraction of a millimetre over 5-10 cm of travel; the "
+        "residual is the soft contact and the velocity actuator's lag.",
         "- Off-centre pushes turn the block faster in MuJoCo than the ellipsoidal limit "
-        "surface predicts, and MuJoCo's pusher starts slipping at smaller |p_y|; the fitted "
-        "(c, mu_p) absorb most of that, which is what a policy trained on the nominal model "
-        "has to tolerate.",
-        "- The support grid's own c is within 1 % of the uniform value for 7 x 7, so the "
-        "difference is not the discretisation of the pressure: the ellipsoid is an "
-        "approximation of the true limit surface of a uniformly supported square.",
+        "surface predicts: 17-35 % for the sticking pushes, about 10 % for the one that "
+        "slides, and MuJoCo's pusher creeps toward the face centre (final p_y) where the model "
+        "sticks. The position error stays within about 3 mm over 1 s of pushing.",
+        "- The best (c, mu_p) mostly fix the sliding cases (a lower mu_p); they cannot fix the "
+        "rotation rate of sticking pushes, which depends on the shape of the limit surface, not "
+        "its size: the ellipsoid is an approximation of the limit surface of a uniformly "
+        "supported square, and MuJoCo, with its point supports, follows the latter.",
+        "- The gap does not come from the MuJoCo discretisation: the rotation ratio changes by "
+        "a few percent between 5 x 5 and 10 x 10 spheres, a 1 ms step, a stiffer contact or "
+        "noslip iterations.",
+        "- The weighted block turns 50-60 % faster than the weighted quasi-static model says "
+        "(which adds an approximation: the ellipsoid of a non-uniform pressure). A policy "
+        "trained on the nominal model meets both gaps in a closed-loop MuJoCo evaluation.",
         "",
         f"Run time of the script: {res['seconds']:.0f} s.",
         "",

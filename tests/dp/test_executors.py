@@ -122,8 +122,13 @@ def _values(executor):
     return eval_points(sol.V, grid.values(idx)), dist.stats
 
 
-def test_pool_gives_the_same_value_function_as_in_process():
-    v_ref, st_ref = _values(InProcessExecutor())
+@pytest.fixture(scope="module")
+def reference():
+    return _values(InProcessExecutor())
+
+
+def test_pool_gives_the_same_value_function_as_in_process(reference):
+    v_ref, st_ref = reference
     pool = PoolExecutor(2)
     try:
         v_pool, st_pool = _values(pool)
@@ -133,11 +138,11 @@ def test_pool_gives_the_same_value_function_as_in_process():
     assert torch.equal(v_pool, v_ref)
 
 
-def test_ray_gives_the_same_value_function_as_in_process():
+def test_ray_gives_the_same_value_function_as_in_process(reference):
     pytest.importorskip("ray")
     from ttdp.dp.executors import RayExecutor
 
-    v_ref, _ = _values(InProcessExecutor())
+    v_ref, _ = reference
     ex = RayExecutor(2)
     try:
         v_ray, st = _values(ex)
