@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -21,6 +22,8 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _results import write_section  # noqa: E402
 
 from ttdp._io import atomic_write_text  # noqa: E402
 from ttdp.runs import evaluate_policy, load_policy  # noqa: E402
@@ -37,7 +40,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "eval_mujoco.json"))
     ap.add_argument("--rows", default=ROWS, help="comma-separated SET:SCENARIO")
     ap.add_argument("--sims", default="model,mujoco")
+    ap.add_argument("--render", nargs="+", metavar="JSON", default=None,
+                    help="only write the '## MuJoCo evaluation' section of RESULTS.md from "
+                         "these result files (this script's, or `ttdp evaluate --json`)")
     args = ap.parse_args(argv)
+    if args.render:
+        write_section(SECTION, render([json.loads(Path(f).read_text()) for f in args.render]))
+        return 0
     torch.set_num_threads(1)
     policy, run = load_policy(args.run)
     out = {"run": str(run.path), "preset": run.preset.name, "episodes": args.episodes,
@@ -59,6 +68,43 @@ def main(argv=None) -> int:
                   f"strict {100 * m['strict_success_rate']:5.1f}%  left "
                   f"{100 * m['left_domain_rate']:4.1f}%  ({rec['seconds']:.0f} s)", flush=True)
     return 0
+
+
+SECTION = "## MuJoCo evaluation"
+
+
+def render(results: list[dict]) -> str:
+    """The RESULTS.md section: one row per (set, scenario, simulator, episodes)."""
+    rows = []
+    for r in results:
+        if "rows" in r:
+            rows += [{**x, "episodes": r["episodes"], "run": r["run"]} for x in r["rows"]]
+        else:  # one `ttdp evaluate --json` object
+            rows.append({**r, "scenario": "nominal", "episodes": r["n"]})
+    load = os.getloadavg()[0]
+    out = [
+        "Closed-loop success of one policy in the quasi-static model (`model`) and in MuJoCo "
+        "(`ttdp.sim.mujoco`), same seeded starts and protocol (50 s, termination on leaving "
+        "the domain). `weight`: 3x the block mass at d = (2, 0) cm (spec 7b), in both "
+        "simulators; `disturb`: the mid-run push of spec 7c. Policy: "
+        f"`{rows[0].get('run', '?')}` (preset `{rows[0].get('preset', 'quick')}`). Commands: "
+        "`ttdp --threads 1 evaluate RUN --episodes 1000 --set SET --sim mujoco --json` and "
+        "`benchmarks/eval_mujoco.py RUN --episodes N`.",
+        "",
+        "| set | scenario | simulator | episodes | primary success | strict success | left "
+        "domain | median position error (cm) | median angle error (rad) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for x in rows:
+        out.append(
+            f"| {x['set']} | {x['scenario']} | {x['sim']} | {x['episodes']} | "
+            f"{100 * x['success_rate']:.1f} % | {100 * x['strict_success_rate']:.1f} % | "
+            f"{100 * x['left_domain_rate']:.1f} % | {100 * x['position_error_median']:.2f} | "
+            f"{x['theta_error_median']:.3f} | {x['seconds']:.0f} |"
+        )
+    out += ["", f"Wall times on the 2-core machine shared with other jobs (load average "
+            f"{load:.0f} when this section was written), one thread each."]  # fmt: skip
+    return "\n".join(out)
 
 
 if __name__ == "__main__":

@@ -287,9 +287,9 @@ def render(res: dict) -> str:
         "slides, and MuJoCo's pusher creeps toward the face centre (final p_y) where the model "
         "sticks. The position error stays within about 3 mm over 1 s of pushing.",
         "- The best (c, mu_p) mostly fix the sliding cases (a lower mu_p); they cannot fix the "
-        "rotation rate of sticking pushes, which depends on the shape of the limit surface, not "
-        "its size: the ellipsoid is an approximation of the limit surface of a uniformly "
-        "supported square, and MuJoCo, with its point supports, follows the latter.",
+        "rotation rate of sticking pushes, which suggests that the shape of the limit surface "
+        "differs, not only its size: the ellipsoid approximates the limit surface of a "
+        "uniformly supported square, which MuJoCo's point supports follow more closely.",
         "- The gap does not come from the MuJoCo discretisation: the rotation ratio changes by "
         "a few percent between 5 x 5 and 10 x 10 spheres, a 1 ms step, a stiffer contact or "
         "noslip iterations.",
