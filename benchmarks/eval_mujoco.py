@@ -7,6 +7,9 @@ a JSON file, rewritten after every row so that a long run can be read while it g
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/eval_mujoco.py RUN_DIR --episodes 1000 \\
         --out benchmarks/eval_mujoco.json [--rows full:nominal,central:nominal,...]
+    .venv/bin/python benchmarks/eval_mujoco.py --render benchmarks/eval_mujoco.json [more.json]
+
+The second form writes the ``## MuJoCo evaluation`` section of ``benchmarks/RESULTS.md``.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ ROWS = "full:nominal,central:nominal,full:weight,central:weight,full:disturb,cen
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", help="run directory")
+    ap.add_argument("run", nargs="?", default=None, help="run directory")
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "eval_mujoco.json"))
     ap.add_argument("--rows", default=ROWS, help="comma-separated SET:SCENARIO")
@@ -47,6 +50,8 @@ def main(argv=None) -> int:
     if args.render:
         write_section(SECTION, render([json.loads(Path(f).read_text()) for f in args.render]))
         return 0
+    if args.run is None:
+        ap.error("a run directory is needed unless --render is given")
     torch.set_num_threads(1)
     policy, run = load_policy(args.run)
     out = {"run": str(run.path), "preset": run.preset.name, "episodes": args.episodes,
