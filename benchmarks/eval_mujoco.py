@@ -46,9 +46,11 @@ def main(argv=None) -> int:
     ap.add_argument("--render", nargs="+", metavar="JSON", default=None,
                     help="only write the '## MuJoCo evaluation' section of RESULTS.md from "
                          "these result files (this script's, or `ttdp evaluate --json`)")
+    ap.add_argument("--note", default="", help="with --render: a remark on the policy")
     args = ap.parse_args(argv)
     if args.render:
-        write_section(SECTION, render([json.loads(Path(f).read_text()) for f in args.render]))
+        res = [json.loads(Path(f).read_text()) for f in args.render]
+        write_section(SECTION, render(res, f" ({args.note})" if args.note else ""))
         return 0
     if args.run is None:
         ap.error("a run directory is needed unless --render is given")
@@ -78,7 +80,7 @@ def main(argv=None) -> int:
 SECTION = "## MuJoCo evaluation"
 
 
-def render(results: list[dict]) -> str:
+def render(results: list[dict], note: str = "") -> str:
     """The RESULTS.md section: one row per (set, scenario, simulator, episodes)."""
     rows = []
     for r in results:
@@ -91,8 +93,8 @@ def render(results: list[dict]) -> str:
         "Closed-loop success of one policy in the quasi-static model (`model`) and in MuJoCo "
         "(`ttdp.sim.mujoco`), same seeded starts and protocol (50 s, termination on leaving "
         "the domain). `weight`: 3x the block mass at d = (2, 0) cm (spec 7b), in both "
-        "simulators; `disturb`: the mid-run push of spec 7c. Policy: "
-        f"`{rows[0].get('run', '?')}` (preset `{rows[0].get('preset', 'quick')}`). Commands: "
+        "simulators; `disturb`: the mid-run push of spec 7c. Policy: a run of preset "
+        f"`{rows[0].get('preset', '?')}`{note}. Commands: "
         "`ttdp --threads 1 evaluate RUN --episodes 1000 --set SET --sim mujoco --json` and "
         "`benchmarks/eval_mujoco.py RUN --episodes N`.",
         "",
