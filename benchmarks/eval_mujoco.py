@@ -85,7 +85,7 @@ def render(results: list[dict], note: str = "") -> str:
     rows = []
     for r in results:
         if "rows" in r:
-            rows += [{**x, "episodes": r["episodes"], "run": r["run"]} for x in r["rows"]]
+            rows += [{**x, "episodes": r["episodes"], "preset": r["preset"]} for x in r["rows"]]
         else:  # one `ttdp evaluate --json` object
             rows.append({**r, "scenario": "nominal", "episodes": r["n"]})
     load = os.getloadavg()[0]
