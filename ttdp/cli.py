@@ -23,6 +23,7 @@ MAX_SECONDS = 3600.0
 """Longest ``simulate --seconds``; equals ``ttdp.sim.rollout.MAX_EPISODE_SECONDS`` (not
 imported here so that ``--help`` does not import torch)."""
 MAX_SEED = 2**63 - 1
+SIMS = ("model", "mujoco")
 
 
 class UsageError(Exception):
@@ -153,6 +154,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=_bounded_int(0, MAX_SEED), default=None,
                    help="seed of the initial states (default: the set's fixed seed)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.add_argument("--sim", choices=SIMS, default="model",
+                   help="simulator of the episodes: the quasi-static model or MuJoCo "
+                        "(the 'mujoco' extra)")
 
     s = sub.add_parser("simulate", help="one closed-loop episode, drawn to PNG and/or GIF")
     s.add_argument("run", type=_path, metavar="RUN_DIR")
@@ -167,6 +171,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--png", type=_file(".png"), default=None,
                    help="write a trajectory figure here")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--sim", choices=SIMS, default="model",
+                   help="simulator: the quasi-static model or MuJoCo (drawn by MuJoCo's renderer)")
 
     x = sub.add_parser("experiments", help="the paper's results in simulation (report + figures)")
     x.add_argument("run", type=_path, metavar="RUN_DIR")
@@ -283,15 +289,20 @@ def _cmd_evaluate(a: argparse.Namespace) -> int:
     from .deploy import load_runtime
     from .runs import evaluate_policy
 
+    if _mujoco_missing(a):
+        return 2
     policy, run = load_runtime(a.run)
     t0 = time.perf_counter()
-    res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed)
+    res = evaluate_policy(policy, run.preset, episodes=a.episodes, which=a.which, seed=a.seed,
+                          sim=a.sim)
     d = {"run": str(run.path), "preset": run.preset.name, "set": a.which, "seed": a.seed,
+         "sim": a.sim,
          **_metrics_dict(res), "seconds": time.perf_counter() - t0}
     if a.json:
         print(json.dumps(_finite(d)))
         return 0
-    print(f"{d['n']} episodes, set {a.which!r}, preset {run.preset.name!r} ({d['seconds']:.1f} s)")
+    print(f"{d['n']} episodes, set {a.which!r}, preset {run.preset.name!r}, simulator {a.sim!r} "
+          f"({d['seconds']:.1f} s)")
     print(f"  success (primary: |x|,|y| <= 3 cm, |theta| <= 15 deg): "
           f"{100 * d['success_rate']:.1f}%")
     print(f"  success (strict: ||(x,y)|| <= 2 cm, |theta| <= 0.1 rad): "
@@ -306,6 +317,15 @@ def _cmd_evaluate(a: argparse.Namespace) -> int:
     return 0
 
 
+def _mujoco_missing(a: argparse.Namespace) -> bool:
+    import importlib.util
+
+    if a.sim == "mujoco" and importlib.util.find_spec("mujoco") is None:
+        _err("--sim mujoco needs the 'mujoco' extra: pip install -c constraints.txt -e '.[mujoco]'")
+        return True
+    return False
+
+
 def _finite(d: dict) -> dict:
     import math
 
@@ -316,6 +336,10 @@ def _cmd_simulate(a: argparse.Namespace) -> int:
     from .deploy import load_runtime
     from .experiments import simulate_episode
 
+    if _mujoco_missing(a):
+        return 2
+    if a.sim == "mujoco":
+        from .mujoco_runs import simulate_episode_mujoco as simulate_episode
     policy, run = load_runtime(a.run)
     p = run.preset.params
     (xlo, xhi), (ylo, yhi) = p.s_x_bounds, p.s_y_bounds
