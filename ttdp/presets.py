@@ -53,11 +53,12 @@ class PusherTrainPreset:
 
 
 _TTGO = TTGOConfig(k=10)
-# Stop once V changes by less than 0.5 % per iteration. The contraction is gamma = 0.99 per
+# Stop once V changes by less than 0.25 % per iteration. The contraction is gamma = 0.99 per
 # value update, so 1e-4 would take hundreds of iterations, and it sits below the value cross's
 # own resolution (eps 1e-3): a cross whose start is within eps returns it unchanged. Measured
-# on `quick`: periodic success is 100 % from iteration 30 on, delta reaches 5e-3 near 46.
-_DELTA_MAX = 5e-3
+# on `quick` (1,000 full-domain starts): stopping at delta 5e-3 (iteration 46) left 4 starts
+# idle 3 mm short of contact (99.6 %); 80 iterations (delta 2e-3) succeeded from all.
+_DELTA_MAX = 2.5e-3
 
 TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
     "tiny": PusherTrainPreset(
