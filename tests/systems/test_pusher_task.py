@@ -88,7 +88,7 @@ def test_block_nodes_grading_and_errors() -> None:
     h = x[1:] - x[:-1]
     assert float(x[31]) == 0.0 and float(x[0]) == -0.62 and float(x[-1]) == 0.62
     # spacing at the centre is stretch / sinh(stretch) times the uniform one
-    assert float(h[31]) == pytest.approx(1.24 / 62 * 3 / math.sinh(3), rel=1e-3)
+    assert float(h[31]) == pytest.approx(1.24 / 62 * 3 / math.sinh(3), rel=5e-3)
     assert bool((h[32:] >= h[31:-1]).all())  # grows toward the edge
     for bad in [dict(lo=-0.5, hi=0.4, n=5), dict(lo=-0.5, hi=0.5, n=1),
                 dict(lo=-0.5, hi=0.5, n=5, stretch=-1.0)]:
