@@ -53,12 +53,13 @@ class PusherTrainPreset:
 
 
 _TTGO = TTGOConfig(k=10)
-# Stop once V changes by less than 0.25 % per iteration. The contraction is gamma = 0.99 per
+# Stop once V changes by less than 0.2 % per iteration. The contraction is gamma = 0.99 per
 # value update, so 1e-4 would take hundreds of iterations, and it sits below the value cross's
 # own resolution (eps 1e-3): a cross whose start is within eps returns it unchanged. Measured
-# on `quick` (1,000 full-domain starts): stopping at delta 5e-3 (iteration 46) left 4 starts
-# idle 3 mm short of contact (99.6 %); 80 iterations (delta 2e-3) succeeded from all.
-_DELTA_MAX = 2.5e-3
+# on `quick` (1,000 starts per set): stopping at delta 5e-3 (iteration 46) left 4 full-domain
+# starts idle 3 mm short of contact (99.6 %); at 2.5e-3 (iteration 64) 1 central start stayed
+# 3.9 cm off (99.9 %); 80 iterations (delta 2e-3) succeeded from all starts of both sets.
+_DELTA_MAX = 2e-3
 
 TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
     "tiny": PusherTrainPreset(
@@ -82,7 +83,7 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         gamma=DISCOUNT,
         solver=SolverConfig(
             eps_v=1e-3, eps_a=1e-3, max_rank_v=40, max_rank_a=60, max_sweeps_v=4,
-            max_sweeps_a=4, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
+            max_sweeps_a=4, n_v=2, delta_max=_DELTA_MAX, max_iterations=100, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=2**16,
         ),
         eval_every=10,
