@@ -1,7 +1,9 @@
 """Pusher-slider dynamics: contact modes, face switching, explicit Euler, projection, disturbance.
 
-Implements sections 2-5 and 7(b, c) of ``/work/shared/design/pusher_slider.md`` (quasi-static
-pushing with an ellipsoidal limit surface after Hogan & Rodriguez, WAFR 2016). Everything is
+Implements the pusher-slider model: frames and faces, contact modes, face switching, wrapping
+and clipping, the weighted block and the disturbance (quasi-static pushing with an ellipsoidal
+limit surface after Hogan & Rodriguez, WAFR 2016). "Spec section N" in this package refers to
+the numbered parts of that model's design notes, summarised in these docstrings. Everything is
 batched over the first axis, pure torch, and follows the device and dtype of ``states``.
 
 State ``(N, 6)``: ``[s_x, s_y, s_theta, p_x, p_y, c_c]`` in ``[m, m, rad, m, m, face]``, where

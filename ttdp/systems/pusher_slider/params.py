@@ -1,6 +1,7 @@
 """Pusher-slider parameters: geometry, friction, limit surface, switches, reward config, presets.
 
-Implements sections 1, 4, 5, 6, 7(b) and 11 of ``/work/shared/design/pusher_slider.md``.
+Parameters of the pusher-slider model (geometry, face switches, domain, reward, the weighted
+block and the authors'-code compatibility options).
 The limit-surface constant ``c`` is derived from the geometry (uniform pressure: closed form;
 off-centre load: planar Winkler pressure integrated by vectorized Gauss-Legendre quadrature).
 """
