@@ -9,6 +9,7 @@ import torch
 
 from ..systems.pusher_slider.dynamics import check_states, wrap_angle
 from ..systems.pusher_slider.params import PusherSliderParams
+from ..systems.pusher_slider.task import exits
 
 __all__ = [
     "SuccessCriterion",
@@ -68,10 +69,10 @@ def in_tolerance(states: torch.Tensor, criterion: SuccessCriterion = PRIMARY) ->
 
 
 def in_domain(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
-    """``(N,)`` bool: the block centre lies in the block domain (closed box)."""
-    (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
-    sx, sy = states[:, 0], states[:, 1]
-    return (sx >= x0) & (sx <= x1) & (sy >= y0) & (sy <= y1)
+    """``(N,)`` bool: the block centre lies in the block domain (closed box); the complement of
+    the task's :func:`~ttdp.systems.pusher_slider.task.exits`, the one definition of the domain
+    that the policy's constraint uses too."""
+    return ~exits(states, params)
 
 
 @dataclass(frozen=True)
