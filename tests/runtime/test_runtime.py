@@ -240,3 +240,9 @@ def test_off_grid_discrete_values_are_refused(synth):
         rt.act(x[3])
     with pytest.raises(ValueError, match="column 2"):
         rt.act(x[3].numpy())
+
+
+def test_admissible_must_be_callable(synth):
+    sol, _ = synth
+    with pytest.raises(TypeError, match="admissible"):
+        PolicyRuntime.from_solution(sol, projection=PROJECTION, admissible=3)

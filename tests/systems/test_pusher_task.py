@@ -110,3 +110,24 @@ def test_exits_and_admissible_actions() -> None:
     out = torch.tensor([[0.5001, 0, 0, -0.08, 0, 0], [0, -0.5, 0, -0.08, 0, 0]],
                        dtype=torch.float64)
     assert exits(out, ps.PAPER).tolist() == [True, False]
+
+
+def test_bad_exits_and_margin_are_refused() -> None:
+    from ttdp.dp import ProblemError
+
+    base = make_problem(ps.TINY_GRID, ps.PAPER)
+    with pytest.raises(ProblemError, match="exits"):
+        Problem(base.name, base.state_grid, base.action_grid, base.step, base.reward,
+                base.gamma, base.dt, exits=3)
+    wrong = Problem(base.name, base.state_grid, base.action_grid, base.step, base.reward,
+                    base.gamma, base.dt, exits=lambda s: s[:, 0] > 0.5)
+    s = torch.zeros(2, 6, dtype=torch.float64)
+    a = torch.zeros(2, 3, dtype=torch.float64)
+    assert wrong.admissible(s, a).tolist() == [True, True]
+    bad = Problem(base.name, base.state_grid, base.action_grid, base.step, base.reward,
+                  base.gamma, base.dt, exits=lambda s: s[:, 0])
+    with pytest.raises(ProblemError, match="exits must return"):
+        bad.admissible(s, a)
+    with pytest.raises(ValueError, match="block_margin"):
+        ps.make_grids("x", n_block=5, n_theta=4, n_px=2, n_py=3, n_vn=2, n_vt=3,
+                      block_margin=-0.1)
