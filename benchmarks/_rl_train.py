@@ -18,7 +18,8 @@ import torch
 
 from ttdp.runs import evaluate_policy, read_run
 from ttdp.sim import initial_states
-from ttdp.sim.rl import BoxActions, GridActions, make_vec_env, sb3_policy
+from ttdp.sim.rl import BoxActions, GridActions, sb3_policy
+from ttdp.sim.rl_envs import make_vec_env
 
 __all__ = ["AgentConfig", "CONFIGS", "train_agent", "median_seconds", "summary"]
 

@@ -66,7 +66,8 @@ def throughput(seconds: float = 3.0) -> list[dict]:
     """Random-action env steps per second of the VecEnv backends (same process, 1 thread)."""
     import numpy as np
 
-    from ttdp.sim.rl import BoxActions, make_vec_env
+    from ttdp.sim.rl import BoxActions
+    from ttdp.sim.rl_envs import make_vec_env
 
     rows = []
     for backend, n in (("torch", 1), ("torch", 8), ("torch", 64), ("torch", 256),

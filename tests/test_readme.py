@@ -13,7 +13,7 @@ def test_api_tour_runs(capsys) -> None:
     assert blocks, "README has no python block"
     exec(compile(blocks[0], "README.md", "exec"), {})
     out = capsys.readouterr().out
-    assert "StopReason" in out
+    assert "SolveStop" in out
 
 
 def test_ci_runs_the_readme_test_command() -> None:

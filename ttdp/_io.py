@@ -1,8 +1,12 @@
-"""Atomic file writes: write a temp file in the target's directory, fsync, then ``os.replace``.
+"""Atomic file writes (temp file, fsync, ``os.replace``) and versioned, hashed torch files.
 
 A reader (or a crash mid-write) never sees a half-written file: the target either keeps its old
 content or holds the complete new one. Imports torch only inside :func:`atomic_save` so that
 light callers (the CLI) stay fast.
+
+:func:`save_versioned` / :func:`read_versioned` are the one reader and writer of ttdp's
+``torch.save`` files (TTs, solver checkpoints): a dict with ``format`` and ``version`` entries
+and a :func:`content_hash` under :data:`HASH_KEY`, checked on every read.
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ from collections.abc import Callable
 from typing import IO, Any
 
 __all__ = [
+    "save_versioned",
+    "read_versioned",
+    "check_format",
     "atomic_save",
     "atomic_write_text",
     "atomic_write_bytes",
@@ -24,12 +31,14 @@ __all__ = [
     "first_line",
     "remove_stale_temp_files",
     "HASH_KEY",
+    "PathLike",
 ]
 
 HASH_KEY = "sha256"
 """Entry of a saved dict holding :func:`content_hash` of the other entries."""
 
 PathLike = str | os.PathLike
+"""A file path: ``str`` or ``os.PathLike`` (the one alias every ttdp module uses)."""
 
 
 def _fsync_dir(directory: str) -> None:
@@ -236,3 +245,94 @@ def remove_stale_temp_files(directory: PathLike, bases: tuple[str, ...] | None =
             os.unlink(os.path.join(d, name))
             removed.append(name)
     return sorted(removed)
+
+
+def check_format(state: object, *, format: str, version: int, kind: str) -> str | None:
+    """Why ``state`` is not a dict of this ``format`` and ``version`` (``None`` if it is).
+
+    Args:
+        state: what was read.
+        format: expected ``state["format"]``, e.g. ``"ttdp.tt"``.
+        version: the one ``state["version"]`` this ttdp reads.
+        kind: what the format holds, for the message (``"TT"``, ``"solver"``).
+
+    Returns:
+        A phrase for an error message, or ``None``.
+    """
+    if not isinstance(state, dict):
+        return f"not a ttdp {kind} file (holds a {type(state).__name__})"
+    got = state.get("format")
+    if got != format:
+        return f"not a ttdp {kind} file (format {got!r}, expected {format!r})"
+    ver = state.get("version")
+    if isinstance(ver, bool) or not isinstance(ver, int):
+        return f"format version must be an int, got {ver!r}"
+    if ver != version:
+        newer = " (written by a newer ttdp?)" if ver > version else ""
+        return f"unsupported format version {ver}{newer}; this ttdp reads {version}"
+    return None
+
+
+def save_versioned(state: dict[str, Any], path: PathLike, *, format: str, version: int) -> None:
+    """Write ``{"format": format, "version": version, **state}`` with its hash, atomically.
+
+    Args:
+        state: tensors, lists, dicts, str and numbers only (so that the file loads with
+            ``torch.load(weights_only=True)``); must not hold ``format``, ``version`` or
+            :data:`HASH_KEY`.
+        path: target file; its directory must exist.
+        format: format name, e.g. ``"ttdp.dp"``. version: format version.
+    """
+    clash = {"format", "version", HASH_KEY} & set(state)
+    if clash:
+        raise ValueError(f"argument 'state': reserved entries {sorted(clash)}")
+    full = {"format": format, "version": version, **state}
+    full[HASH_KEY] = content_hash(full)
+    atomic_save(full, path)
+
+
+def read_versioned(
+    path: PathLike,
+    *,
+    format: str,
+    version: int,
+    kind: str,
+    label: str,
+    error: type[Exception],
+) -> dict[str, Any]:
+    """Read a file written by :func:`save_versioned`, checking it before anything is parsed.
+
+    Args:
+        path: the file.
+        format, version: what it must hold (see :func:`check_format`).
+        kind: what the format holds, for messages (``"TT"``, ``"solver"``).
+        label: how messages name the file, e.g. ``"checkpoint"`` -> ``checkpoint 'PATH': ...``.
+        error: the exception type raised.
+
+    Returns:
+        The dict, without its hash entry.
+
+    Raises:
+        error: no such file, a directory, unreadable or corrupt (the stored hash does not
+            match), another format or version.
+    """
+    import torch
+
+    where = f"{label} '{os.fspath(path)}'"
+    if not os.path.exists(path):
+        raise error(f"{where}: no such file")
+    if os.path.isdir(path):
+        raise error(f"{where}: is a directory, expected a file")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated or foreign files raise many types (RuntimeError, EOFError)
+        raise error(
+            f"{where}: cannot be read, unreadable or corrupt ({type(e).__name__}: "
+            f"{first_line(e)})"
+        ) from e
+    if isinstance(state, dict) and not verify_hash(state):
+        raise error(f"{where}: corrupt: content does not match its stored sha256 hash")
+    reason = check_format(state, format=format, version=version, kind=kind)
+    if reason is not None:
+        raise error(f"{where}: {reason}")
+    return state

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Sequence
 
 import torch
@@ -12,6 +14,7 @@ __all__ = [
     "check_positive",
     "check_int",
     "check_probability",
+    "check_real",
 ]
 
 
@@ -118,4 +121,20 @@ def check_probability(name: str, value: float) -> float:
     v = check_positive(name, value, allow_zero=True)
     if v > 1:
         raise ValueError(f"argument '{name}': expected a number in [0, 1], got {value!r}")
+    return v
+
+
+def check_real(name: str, value: object) -> float:
+    """A finite real scalar (number or one-element tensor) as a float; bools are refused."""
+    if isinstance(value, torch.Tensor):
+        if value.numel() != 1:
+            raise ValueError(
+                f"argument '{name}': expected a scalar, got shape {tuple(value.shape)}"
+            )
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"argument '{name}': expected a real number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"argument '{name}': expected a finite number, got {value!r}")
     return v

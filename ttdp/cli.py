@@ -334,7 +334,7 @@ def _finite(d: dict) -> dict:
 
 def _cmd_simulate(a: argparse.Namespace) -> int:
     from .deploy import load_runtime
-    from .experiments import simulate_episode
+    from .episodes import simulate_episode
 
     if _mujoco_missing(a):
         return 2

@@ -1,4 +1,4 @@
-"""The paper's pushing experiments in simulation, single-episode simulation, and a run benchmark.
+"""The paper's pushing experiments in simulation, and a run benchmark.
 
 - :func:`run_experiments`: success rates on both initial-state sets side by side with the
   feedback baseline (:class:`~ttdp.sim.FeedbackPushBaseline`), success maps (where the starts
@@ -6,7 +6,6 @@
   with the added weight, with the disturbance) beside the paper's real-robot numbers, and
   whether the policy changes face after the disturbance. Writes ``report.md``,
   ``results.json`` and figures.
-- :func:`simulate_episode`: one closed-loop episode, optionally drawn to PNG and GIF.
 - :func:`bench_run`: time per iteration, policy latency, memory of a trained run.
 """
 
@@ -27,22 +26,26 @@ import torch
 
 from ._io import atomic_write_text
 from .compare import COMPARISON_NOTES, compare_policies, comparison_markdown, summaries
-from .presets import PusherTrainPreset, get_train_preset
+from .episodes import (
+    PolicyFn,
+    episode_states,
+    episode_summary,
+    faces_around_disturbance,
+    start_state,
+)
+from .presets import get_train_preset
 from .runs import RunInfo, load_policy, read_history, read_run, train
 from .sim import PAPER_DISTURBANCE, FeedbackPushBaseline, paper_initial_state, rollout
-from .sim.rollout import RolloutResult, episode_steps
+from .sim.rollout import episode_steps
 from .systems.pusher_slider import with_load
 
 __all__ = [
     "PAPER_TABLE_I",
     "FIG2_STARTS",
     "ExperimentReport",
-    "simulate_episode",
     "run_experiments",
     "bench_run",
 ]
-
-PolicyFn = Callable[[torch.Tensor], torch.Tensor]
 
 PAPER_TABLE_I = {
     "reaching": (-0.83, 1.07, -0.06),
@@ -59,101 +62,6 @@ FIG2_STARTS = (
 )
 """Four block starts for the Fig. 2 picture (pusher separated on face 0); [P] does not list its
 starts, so these spread over the four quadrants with large turns."""
-
-
-def _start(pose: tuple[float, float, float], params) -> torch.Tensor:
-    x = paper_initial_state(params).clone()
-    x[0, :3] = torch.tensor(pose, dtype=x.dtype)
-    return x
-
-
-def _episode_summary(res: RolloutResult, i: int = 0) -> dict[str, Any]:
-    f = res.final_states[i]
-    th = float(torch.remainder(f[2] + math.pi, 2 * math.pi) - math.pi)
-    out = {
-        "x_err": float(f[0]),
-        "y_err": float(f[1]),
-        "theta_err": th,
-        "success": bool(res.metrics.success[i]),
-        "strict_success": bool(res.metrics.strict_success[i]),
-        "left_domain": bool(res.left_domain[i]),
-        "switches": int(res.switches[i]),
-        "entry_time": float(res.metrics.entry_time[i]),
-    }
-    if res.disturbed_step is not None and int(res.disturbed_step[i]) >= 0:
-        out["disturbed_step"] = int(res.disturbed_step[i])
-    return out
-
-
-def _episode_states(res: RolloutResult, i: int = 0) -> torch.Tensor:
-    n = int(res.exit_step[i]) if int(res.exit_step[i]) >= 0 else res.n_steps
-    return res.states[: n + 1, i]
-
-
-def _faces_around_disturbance(res: RolloutResult, i: int = 0) -> dict[str, Any]:
-    """Face used in the steps before and after the disturbance (``c_n`` of the actions)."""
-    k = int(res.disturbed_step[i])
-    if k < 0 or res.actions is None:
-        return {"face_before": None, "face_after": None, "changed_face": None}
-    acts = res.actions[:, i, 2]
-    before = int(acts[max(k - 1, 0)])
-    after_acts = acts[k : k + 40]
-    changed = after_acts[after_acts != before]
-    after = int(changed[0]) if changed.numel() else before
-    return {"face_before": before, "face_after": after, "changed_face": after != before}
-
-
-def simulate_episode(
-    policy: PolicyFn,
-    preset: PusherTrainPreset,
-    init: tuple[float, float, float],
-    *,
-    weight: bool = False,
-    disturb: bool = False,
-    seconds: float = 50.0,
-    gif: str | None = None,
-    png: str | None = None,
-) -> dict[str, Any]:
-    """One closed-loop episode from block pose ``init`` (pusher separated on face 0).
-
-    Args:
-        policy: ``(N, 6) -> (N, 3)``.
-        preset: training preset (nominal model).
-        init: ``(x [m], y [m], theta [rad])``.
-        weight: evaluate on the model with the off-centre weight (spec 7b).
-        disturb: apply the mid-run disturbance (spec 7c).
-        seconds: episode length [s].
-        gif: write an animation there. png: write a trajectory figure there.
-
-    Returns:
-        Final errors [m, m, rad], success flags, face switches, the files written.
-    """
-    if len(init) != 3 or not all(math.isfinite(float(v)) for v in init):
-        raise ValueError(
-            f"argument 'init': expected three finite numbers (x, y, theta), got {init}"
-        )
-    params = with_load(preset.params) if weight else preset.params
-    lo, hi = params.s_x_bounds
-    if not (lo <= init[0] <= hi and params.s_y_bounds[0] <= init[1] <= params.s_y_bounds[1]):
-        raise ValueError(f"argument 'init': block position {init[:2]} is outside the domain")
-    res = rollout(policy, _start(init, params), params, episode_steps(params, seconds),
-                  record=True, disturbance=PAPER_DISTURBANCE if disturb else None)
-    out = _episode_summary(res)
-    if disturb:
-        out.update(_faces_around_disturbance(res))
-    states = _episode_states(res)
-    if png:
-        from .viz import plot_trajectories
-
-        title = f"start {tuple(round(v, 3) for v in init)}"
-        plot_trajectories([states], params, path=png, title=title)
-        out["png"] = png
-    if gif:
-        from .viz import animate_episode
-
-        animate_episode(states, params, gif)
-        out["gif"] = gif
-    return out
 
 
 @dataclass(frozen=True)
@@ -218,8 +126,8 @@ def run_experiments(
 
     fig_eps = []
     for pose in FIG2_STARTS:
-        r = rollout(policy, _start(pose, preset.params), preset.params, record=True)
-        fig_eps.append((_episode_states(r), _episode_summary(r)))
+        r = rollout(policy, start_state(pose, preset.params), preset.params, record=True)
+        fig_eps.append((episode_states(r), episode_summary(r)))
     plot_trajectories([e for e, _ in fig_eps], preset.params, path=outdir / "fig2_trajectories.png",
                       labels=[f"start {i + 1}" for i in range(len(fig_eps))],
                       title="closed-loop trajectories (face switches marked)")
@@ -233,12 +141,12 @@ def run_experiments(
         ("with disturbance", preset.params, PAPER_DISTURBANCE),
     ):
         r = rollout(policy, x0.clone(), params, record=True, disturbance=dist)
-        row = _episode_summary(r)
+        row = episode_summary(r)
         if dist is not None:
-            row.update(_faces_around_disturbance(r))
+            row.update(faces_around_disturbance(r))
         table[name] = row
         slug = name.replace(" ", "_")
-        plot_trajectories([_episode_states(r)], params, path=outdir / f"table1_{slug}.png",
+        plot_trajectories([episode_states(r)], params, path=outdir / f"table1_{slug}.png",
                           title=f"Table I: {name}")
     results["table_I"] = table
 
@@ -367,7 +275,7 @@ def bench_run(path: str | Path | None = None) -> dict[str, Any]:
     hist = read_history(run)["iterations"]
     secs = [float(h["total_seconds"]) for h in hist]
     sol = policy.solution
-    one = _start((0.2, -0.1, 0.5), run.preset.params)
+    one = start_state((0.2, -0.1, 0.5), run.preset.params)
     x1000 = torch.cat([one] * 1000)
     x1000[:, :2] += torch.linspace(-0.2, 0.2, 1000, dtype=x1000.dtype)[:, None]
     rep = {

@@ -1,5 +1,5 @@
 """One closed-loop episode simulated in MuJoCo and drawn by MuJoCo (``ttdp simulate --sim
-mujoco``); the rollout protocol and the summary are those of :func:`ttdp.experiments.
+mujoco``); the rollout protocol and the summary are those of :func:`ttdp.episodes.
 simulate_episode`, with :class:`ttdp.sim.mujoco.MujocoSimulator` stepping the episode."""
 
 from __future__ import annotations
@@ -7,8 +7,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .experiments import PolicyFn, _episode_states, _episode_summary, _faces_around_disturbance
-from .experiments import _start as start_state
+from .episodes import (
+    PolicyFn,
+    episode_states,
+    episode_summary,
+    faces_around_disturbance,
+    start_state,
+)
 from .presets import PusherTrainPreset
 from .sim import PAPER_DISTURBANCE, rollout
 from .sim.rollout import episode_steps
@@ -56,12 +61,12 @@ def simulate_episode_mujoco(
     res = rollout(policy, start_state(init, params), params, episode_steps(params, seconds),
                   record=True, disturbance=PAPER_DISTURBANCE if disturb else None,
                   simulator=MujocoSimulator(params))  # fmt: skip
-    out = _episode_summary(res)
+    out = episode_summary(res)
     out["sim"] = "mujoco"
     if disturb:
-        out.update(_faces_around_disturbance(res))
+        out.update(faces_around_disturbance(res))
     if gif or png:
-        out.update(_draw(_episode_states(res), params, png=png, gif=gif))
+        out.update(_draw(episode_states(res), params, png=png, gif=gif))
     return out
 
 

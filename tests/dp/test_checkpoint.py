@@ -13,7 +13,7 @@ from ttdp.dp import (
     ProblemMismatch,
     Solution,
     SolverConfig,
-    StopReason,
+    SolveStop,
     load_checkpoint,
     solve,
 )
@@ -38,7 +38,7 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     full = solve(prob, CFG)
     path = tmp_path / "run.ckpt"
     part = solve(prob, CFG, callback=lambda r: r.iteration == 2, checkpoint=path)
-    assert part.stop_reason is StopReason.CALLBACK
+    assert part.stop_reason is SolveStop.CALLBACK
     ck = load_checkpoint(path)
     assert ck.iteration == 2 and ck.rng_state is not None and len(ck.history) == 2
     rest = solve(prob, CFG, resume=path, checkpoint=path)
@@ -46,7 +46,7 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     assert same_tt(rest.V, full.V) and same_tt(rest.A, full.A)
     assert [r.delta for r in rest.history] == [r.delta for r in full.history]
     assert [r.ranks_a for r in rest.history] == [r.ranks_a for r in full.history]
-    assert load_checkpoint(path).stop_reason is StopReason.MAX_ITERATIONS
+    assert load_checkpoint(path).stop_reason is SolveStop.MAX_ITERATIONS
     # Only the checkpoint itself is left in the directory (temp files renamed away).
     assert os.listdir(tmp_path) == ["run.ckpt"]
 
@@ -100,7 +100,7 @@ def test_solution_save_load_round_trip(tmp_path):
     back = Solution.load(tmp_path / "s.ttdp")
     assert same_tt(back.V, sol.V) and same_tt(back.A, sol.A)
     assert back.config == sol.config and back.fingerprint == prob.fingerprint
-    assert back.stop_reason is StopReason.MAX_ITERATIONS and back.iterations == 2
+    assert back.stop_reason is SolveStop.MAX_ITERATIONS and back.iterations == 2
     assert [r.delta for r in back.history] == [r.delta for r in sol.history]
     assert (tmp_path / "h.json").exists()
     f32 = Solution.load(tmp_path / "s.ttdp", dtype=torch.float32)

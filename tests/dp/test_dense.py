@@ -10,10 +10,10 @@ import torch
 from ttdp.dp import (
     DenseConfig,
     DensePolicy,
-    DenseStopReason,
     DenseTooLarge,
     Problem,
     RewardScaling,
+    SolveStop,
     dense_value_iteration,
     interpolate_dense,
     table_bytes,
@@ -39,7 +39,7 @@ def test_chain_known_answer():
     sol = dense_value_iteration(p, DenseConfig(tol=1e-12))
     x = torch.arange(11, dtype=torch.float64)
     ref = -(1 - 0.9**x) / (1 - 0.9)
-    assert sol.stop_reason is DenseStopReason.CONVERGED
+    assert sol.stop_reason is SolveStop.CONVERGED
     assert torch.allclose(sol.values, ref, atol=1e-10)
     # Greedy action: step left (-1) everywhere off the goal.
     assert torch.all(sol.policy[1:, 0] == -1)

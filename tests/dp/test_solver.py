@@ -16,7 +16,7 @@ from ttdp.dp import (
     Policy,
     Problem,
     SolverConfig,
-    StopReason,
+    SolveStop,
     solve,
 )
 from ttdp.systems import pendulum
@@ -31,7 +31,7 @@ def test_value_matches_dense(name):
     v = sol.values_on_grid()
     err = float((v - dense.values).norm() / dense.values.norm())
     assert err < REL_L2_MAX, f"{name}: relative L2 error {err:.4f}"
-    assert sol.stop_reason is StopReason.CONVERGED
+    assert sol.stop_reason is SolveStop.CONVERGED
 
 
 @pytest.mark.parametrize("name", ["pendulum", "point_mass", "hybrid_toy"])
@@ -67,10 +67,10 @@ SMALL = SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=12, max_rank_a=12, n_v=2
 def test_stops_at_max_iterations_and_on_callback():
     prob = small_pendulum()
     sol = solve(prob, SMALL)
-    assert sol.stop_reason is StopReason.MAX_ITERATIONS and sol.iterations == 3
+    assert sol.stop_reason is SolveStop.MAX_ITERATIONS and sol.iterations == 3
     seen = []
     sol = solve(prob, SMALL, callback=lambda r: seen.append(r.iteration) or r.iteration == 2)
-    assert sol.stop_reason is StopReason.CALLBACK and sol.iterations == 2 and seen == [1, 2]
+    assert sol.stop_reason is SolveStop.CALLBACK and sol.iterations == 2 and seen == [1, 2]
 
 
 def test_variable_order_changes_ranks_not_values():
@@ -185,4 +185,4 @@ def test_skipped_value_update_does_not_read_as_convergence():
     skipped = [r for r in sol.history[1:] if r.sweeps_v == 0]
     assert skipped, "the set-up must produce a skipped value update"
     assert all(d > 0.0 for d in deltas), deltas
-    assert sol.stop_reason is StopReason.MAX_ITERATIONS
+    assert sol.stop_reason is SolveStop.MAX_ITERATIONS

@@ -9,7 +9,7 @@ from ttgo_reference import all_indices, random_points, random_tt
 from ttdp.optim import TTGOError, condition
 from ttdp.optim.condition import GivenPlan
 from ttdp.tt import eval_points
-from ttdp.tt._kernels import SliceTable, select_mv
+from ttdp.tt.kernels import SliceTable, select_mv
 
 KINDS = ["u", "p", "n", "d", "u"]
 SIZES = [7, 6, 5, 4, 9]

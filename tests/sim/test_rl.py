@@ -99,7 +99,7 @@ def test_env_passes_gymnasium_check_env(kind):
     pytest.importorskip("gymnasium")
     from gymnasium.utils.env_checker import check_env
 
-    from ttdp.sim.rl import make_env
+    from ttdp.sim.rl_envs import make_env
 
     codec = BoxActions(PAPER) if kind == "box" else GridActions(QUICK_GRID.action)
     with warnings.catch_warnings():
@@ -109,7 +109,7 @@ def test_env_passes_gymnasium_check_env(kind):
 
 def test_env_reward_is_dp_scaled_and_exit_is_bootstrapped():
     pytest.importorskip("gymnasium")
-    from ttdp.sim.rl import make_env
+    from ttdp.sim.rl_envs import make_env
 
     codec = BoxActions(PAPER)
     env = make_env(codec)
@@ -150,7 +150,7 @@ def test_env_passes_sb3_check_env(kind):
     _sb3()
     from stable_baselines3.common.env_checker import check_env
 
-    from ttdp.sim.rl import make_env
+    from ttdp.sim.rl_envs import make_env
 
     codec = BoxActions(PAPER) if kind == "box" else GridActions(QUICK_GRID.action)
     check_env(make_env(codec), warn=True)
@@ -159,7 +159,7 @@ def test_env_passes_sb3_check_env(kind):
 @pytest.mark.parametrize("kind", ["box", "grid"])
 def test_torch_vec_env_matches_the_gymnasium_env(kind):
     _sb3()
-    from ttdp.sim.rl import make_env, make_vec_env
+    from ttdp.sim.rl_envs import make_env, make_vec_env
 
     codec = BoxActions(PAPER) if kind == "box" else GridActions(TINY_GRID.action)
     n = 4
@@ -184,7 +184,7 @@ def test_torch_vec_env_matches_the_gymnasium_env(kind):
 
 def test_torch_vec_env_resets_finished_episodes():
     _sb3()
-    from ttdp.sim.rl import make_vec_env
+    from ttdp.sim.rl_envs import make_vec_env
 
     venv = make_vec_env(BoxActions(PAPER), 3, PAPER, seconds=10 * PAPER.dt, seed=1)
     venv.reset()
@@ -206,7 +206,7 @@ def test_torch_vec_env_resets_finished_episodes():
 @pytest.mark.parametrize("algo", ["PPO", "SAC", "QRDQN"])
 def test_smoke_train_and_evaluate_each_algorithm(algo):
     _sb3()
-    from ttdp.sim.rl import make_vec_env
+    from ttdp.sim.rl_envs import make_vec_env
 
     torch.manual_seed(0)
     if algo == "QRDQN":

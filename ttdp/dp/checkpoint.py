@@ -9,9 +9,10 @@ lists, dicts, strings and numbers, so it loads with ``torch.load(weights_only=Tr
      "problem": Problem.identity(), "fingerprint": str, "history": [record dicts],
      "rng_state": uint8 tensor, "stop_reason": str | None, "sha256": "<hex>"}
 
-``sha256`` is :func:`ttdp._io.content_hash` of all other entries, checked on load: a corrupt
-byte that still unpickles fails with a one-line :class:`CheckpointError` instead of loading other
-numbers. Files written before the hash existed have no such entry and still load, unverified.
+``sha256`` is the content hash of all other entries (:func:`ttdp._io.save_versioned`), checked
+on load (:func:`ttdp._io.read_versioned`): a corrupt byte that still unpickles fails with a
+one-line :class:`CheckpointError` instead of loading other numbers. Files written before the
+hash existed have no such entry and still load, unverified.
 
 A solution file is a checkpoint of the final iterate with its stop reason, so a policy can be
 loaded from either.
@@ -24,11 +25,11 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .._io import HASH_KEY, atomic_save, content_hash, first_line, verify_hash
+from .._io import PathLike, first_line, read_versioned, save_versioned
 from ..tt.io import from_state, to_state
 from ..tt.tensor import TT
 from .config import SolverConfig
-from .history import IterationRecord, StopReason
+from .history import IterationRecord, SolveStop
 from .problem import Problem
 
 __all__ = [
@@ -45,7 +46,6 @@ __all__ = [
 FORMAT = "ttdp.dp"
 VERSION = 1
 
-PathLike = str | os.PathLike
 
 
 class CheckpointError(ValueError):
@@ -80,15 +80,13 @@ class Checkpoint:
     fingerprint: str
     history: list[IterationRecord] = field(default_factory=list)
     rng_state: torch.Tensor | None = None
-    stop_reason: StopReason | None = None
+    stop_reason: SolveStop | None = None
     kind: str = "checkpoint"
 
 
 def save_checkpoint(ckpt: Checkpoint, path: PathLike) -> None:
     """Write ``ckpt`` to ``path`` atomically (an interrupted write leaves the old file)."""
     state = {
-        "format": FORMAT,
-        "version": VERSION,
         "kind": ckpt.kind,
         "iteration": int(ckpt.iteration),
         "V": to_state(ckpt.V),
@@ -100,8 +98,7 @@ def save_checkpoint(ckpt: Checkpoint, path: PathLike) -> None:
         "rng_state": ckpt.rng_state.clone() if ckpt.rng_state is not None else None,
         "stop_reason": ckpt.stop_reason.value if ckpt.stop_reason is not None else None,
     }
-    state[HASH_KEY] = content_hash(state)
-    atomic_save(state, path)
+    save_versioned(state, path, format=FORMAT, version=VERSION)
 
 
 def load_checkpoint(
@@ -122,24 +119,8 @@ def load_checkpoint(
     if dtype is not None and (not isinstance(dtype, torch.dtype) or not dtype.is_floating_point):
         raise TypeError(f"argument 'dtype': expected a floating torch.dtype, got {dtype!r}")
     p = os.fspath(path)
-    if not os.path.isfile(p):
-        raise CheckpointError(f"checkpoint '{p}': no such file")
-    try:
-        state = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises several types for truncated or foreign files
-        raise CheckpointError(f"checkpoint '{p}': cannot be read ({first_line(e)})") from e
-    if isinstance(state, dict) and not verify_hash(state):
-        raise CheckpointError(
-            f"checkpoint '{p}': corrupt (content does not match its stored sha256 hash)"
-        )
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        got = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise CheckpointError(f"checkpoint '{p}': not a ttdp solver file (format {got!r})")
-    if state.get("version") != VERSION:
-        raise CheckpointError(
-            f"checkpoint '{p}': unsupported version {state.get('version')!r}; this ttdp reads "
-            f"{VERSION}"
-        )
+    state = read_versioned(path, format=FORMAT, version=VERSION, kind="solver",
+                           label="checkpoint", error=CheckpointError)
     keys = ("kind", "iteration", "V", "A", "config", "problem", "fingerprint", "history")
     missing = [k for k in keys if k not in state]
     if missing:
@@ -148,7 +129,7 @@ def load_checkpoint(
         v = from_state(state["V"], device=device, dtype=dtype)
         a = from_state(state["A"], device=device, dtype=dtype)
         history = [IterationRecord.from_dict(d) for d in state["history"]]
-        stop = StopReason(state["stop_reason"]) if state.get("stop_reason") else None
+        stop = SolveStop(state["stop_reason"]) if state.get("stop_reason") else None
         return Checkpoint(
             iteration=int(state["iteration"]),
             V=v,

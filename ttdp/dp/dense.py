@@ -13,18 +13,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from enum import Enum
 
 import torch
 
 from .._validate import check_int, check_positive, check_tensor
 from ..tt.grid import Grid
+from .history import SolveStop
 from .problem import Problem, RewardScaling
 
 __all__ = [
     "DenseConfig",
     "DenseSolution",
-    "DenseStopReason",
     "DenseTooLarge",
     "DensePolicy",
     "dense_value_iteration",
@@ -36,13 +35,6 @@ __all__ = [
 
 class DenseTooLarge(MemoryError):
     """The dense transition table would exceed the memory limit."""
-
-
-class DenseStopReason(str, Enum):
-    """Why dense value iteration stopped."""
-
-    CONVERGED = "converged"
-    MAX_ITERATIONS = "max_iterations"
 
 
 @dataclass(frozen=True)
@@ -95,7 +87,7 @@ class DenseSolution:
         policy: ``(S, m)`` greedy actions (grid values) at each flat state index.
         iterations: greedy sweeps done.
         residual: last ``max|V_new - V|``.
-        stop_reason: :class:`DenseStopReason`.
+        stop_reason: :class:`SolveStop`.
         seconds: wall time (table build included).
         table_bytes: bytes of the transition table.
         fingerprint: the problem's fingerprint.
@@ -106,7 +98,7 @@ class DenseSolution:
     policy: torch.Tensor
     iterations: int
     residual: float
-    stop_reason: DenseStopReason
+    stop_reason: SolveStop
     seconds: float
     table_bytes: int
     fingerprint: str
@@ -243,7 +235,7 @@ def dense_value_iteration(
     chunk = max(1, cfg.max_batch // a_n)
     best = torch.zeros(s_n, dtype=torch.long, device=device)
     residual = float("inf")
-    stop = DenseStopReason.MAX_ITERATIONS
+    stop = SolveStop.MAX_ITERATIONS
     it = 0
     while it < cfg.max_iterations:
         it += 1
@@ -255,7 +247,7 @@ def dense_value_iteration(
         residual = float((v_new - v).abs().max())
         v = v_new
         if residual <= cfg.tol * max(1.0, float(v.abs().max())):
-            stop = DenseStopReason.CONVERGED
+            stop = SolveStop.CONVERGED
             break
         if cfg.n_eval > 1:
             r_pi = reward[rows, best]

@@ -17,7 +17,7 @@ from .._io import atomic_write_text
 
 __all__ = [
     "IterationRecord",
-    "StopReason",
+    "SolveStop",
     "PHASES",
     "history_to_json",
     "history_to_csv",
@@ -31,8 +31,11 @@ __all__ = [
 PHASES = ("policy", "value", "advantage")
 
 
-class StopReason(str, Enum):
-    """Why :func:`ttdp.dp.solve` stopped."""
+class SolveStop(str, Enum):
+    """Why :func:`ttdp.dp.solve` (or :func:`ttdp.dp.dense_value_iteration`) stopped.
+
+    Named apart from :class:`ttdp.tt.StopReason`, which says why one cross stopped.
+    """
 
     CONVERGED = "converged"  # delta <= delta_max
     MAX_ITERATIONS = "max_iterations"

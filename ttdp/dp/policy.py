@@ -5,12 +5,12 @@ restricted to admissible actions (those whose step stays in the domain)."""
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from typing import Any
 
 import torch
 
+from .._io import PathLike
 from .._validate import check_int, check_tensor
 from ..optim import Prepared, argmax, prepare
 from ..tt.tensor import TT
@@ -19,7 +19,6 @@ from .solution import Solution
 
 __all__ = ["Policy"]
 
-PathLike = str | os.PathLike
 AdmissibleFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import torch
 
+from .._io import PathLike
 from .._validate import check_tensor
 from ..tt.evaluate import eval_points
 from ..tt.grid import Grid
@@ -15,11 +16,10 @@ from ..tt.ops import full
 from ..tt.tensor import TT
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from .config import SolverConfig
-from .history import IterationRecord, StopReason, save_history
+from .history import IterationRecord, SolveStop, save_history
 
 __all__ = ["Solution"]
 
-PathLike = str | os.PathLike
 
 
 @dataclass
@@ -33,7 +33,7 @@ class Solution:
         fingerprint: the problem's fingerprint.
         config: the :class:`SolverConfig` of the run.
         history: one :class:`IterationRecord` per iteration.
-        stop_reason: :class:`StopReason`.
+        stop_reason: :class:`SolveStop`.
         iterations: iterations completed.
         rng_state: the run's generator state at the end (lets a run be continued).
     """
@@ -44,7 +44,7 @@ class Solution:
     fingerprint: str
     config: SolverConfig
     history: list[IterationRecord] = field(default_factory=list)
-    stop_reason: StopReason = StopReason.MAX_ITERATIONS
+    stop_reason: SolveStop = SolveStop.MAX_ITERATIONS
     iterations: int = 0
     rng_state: torch.Tensor | None = None
 
@@ -139,7 +139,7 @@ class Solution:
         """Wrap a loaded checkpoint."""
         return cls(
             V=ck.V, A=ck.A, problem=ck.problem, fingerprint=ck.fingerprint, config=config,
-            history=list(ck.history), stop_reason=ck.stop_reason or StopReason.MAX_ITERATIONS,
+            history=list(ck.history), stop_reason=ck.stop_reason or SolveStop.MAX_ITERATIONS,
             iterations=ck.iteration, rng_state=ck.rng_state,
         )
 

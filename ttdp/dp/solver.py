@@ -23,7 +23,6 @@ whose state is checkpointed, so a resumed run reproduces the uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 import warnings
 from collections.abc import Callable
@@ -31,6 +30,7 @@ from typing import NamedTuple
 
 import torch
 
+from .._io import PathLike
 from ..optim import argmax, prepare
 from ..tt.create import zeros
 from ..tt.cross import cross
@@ -41,14 +41,13 @@ from ..tt.tensor import TT
 from ._cache import RowCache, flat_index
 from .checkpoint import Checkpoint, check_compatible, load_checkpoint, save_checkpoint
 from .config import SolverConfig
-from .history import IterationRecord, StopReason
+from .history import IterationRecord, SolveStop
 from .problem import Problem, ProblemError
 from .solution import Solution
 
 __all__ = ["solve", "Callback", "CrossAccuracyWarning"]
 
 Callback = Callable[[IterationRecord], "bool | None"]
-PathLike = str | os.PathLike
 _SEED_HIGH = 2**31 - 1
 # Flat state indices must fit in int64 for the policy cache.
 _MAX_CACHE_STATES = 2**62
@@ -375,10 +374,10 @@ def solve(
     warned: set[str] = set()
     while stop is None:
         if history and history[-1].delta <= cfg.delta_max:
-            stop = StopReason.CONVERGED
+            stop = SolveStop.CONVERGED
             break
         if k >= cfg.max_iterations:
-            stop = StopReason.MAX_ITERATIONS
+            stop = SolveStop.MAX_ITERATIONS
             break
         k += 1
         v, a, rec = _iteration(ctx, v, a, k, rng)
@@ -392,7 +391,7 @@ def solve(
                                       total_seconds=rec.total_seconds + secs["checkpoint"])
             history[-1] = rec
         if callback is not None and callback(rec):
-            stop = StopReason.CALLBACK
+            stop = SolveStop.CALLBACK
     _check_accuracy(cfg, history, warned, final=True)
     if checkpoint is not None:
         save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, stop), checkpoint)

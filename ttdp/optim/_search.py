@@ -14,7 +14,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from ..tt._kernels import SliceTable, select_mv
+from ..tt.kernels import SliceTable, select_mv
 
 __all__ = ["HeadStep", "SearchPlan", "search"]
 

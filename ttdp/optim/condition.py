@@ -13,9 +13,9 @@ from typing import NamedTuple
 
 import torch
 
-from ..tt._kernels import SliceTable, chain_mv, next_index
 from ..tt.evaluate import DEFAULT_MAX_BATCH
 from ..tt.grid import Grid, OutOfRange
+from ..tt.kernels import SliceTable, chain_mv, next_index
 from ..tt.tensor import TT
 from .errors import TTGOError
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import torch
 
-from ..tt._kernels import SliceTable, select_mv
+from ..tt.kernels import SliceTable, select_mv
 
 __all__ = ["RefinePlan", "coordinate_ascent"]
 

@@ -9,7 +9,7 @@ one GEMM against the action-side matrix and take the argmax.
 Kernels (measured on the 2-core CPU with the ``quick`` policy, 1,000 states, 1 thread, under
 load): the leading-axes table replaced the first two core products at a 3-4x lower cost in both
 dtypes; for the remaining cores ``embedding_bag`` (a fused gather-multiply-add, one call per
-interpolation corner) was fastest in float32, :func:`ttdp.tt._kernels.select_mv` (sparse or
+interpolation corner) was fastest in float32, :func:`ttdp.tt.kernels.select_mv` (sparse or
 dense GEMM) in float64. NumPy's argmax over rows was 5-10x faster than torch's on the CPU.
 """
 
@@ -18,8 +18,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from ..tt._kernels import SliceTable, next_index, select_mv
 from ..tt.grid import Grid
+from ..tt.kernels import SliceTable, next_index, select_mv
 
 __all__ = ["BatchTables", "LEFT_BUDGET", "flops_per_state"]
 

@@ -1,6 +1,8 @@
-"""Gymnasium env of the RL task over ``ttdp/PusherSlider-v0`` (see :func:`ttdp.sim.rl.make_env`).
+"""Gymnasium env of the RL task over ``ttdp/PusherSlider-v0``.
 
-Imports gymnasium at module level: import it only through :mod:`ttdp.sim.rl`.
+Built by :func:`ttdp.sim.rl_envs.make_env`.
+
+Imports gymnasium at module level: import it only through :mod:`ttdp.sim.rl_envs`.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
-"""Batched SB3 ``VecEnv`` over ttdp's pushing dynamics (loaded by :func:`ttdp.sim.rl.make_vec_env`).
+"""Batched SB3 ``VecEnv`` over ttdp's pushing dynamics.
+
+Built by :func:`ttdp.sim.rl_envs.make_vec_env`.
 
 All ``num_envs`` episodes step as one ``(N, 6)`` torch batch (no Python loop over envs except
 to build SB3's per-env ``infos`` list); finished episodes reset in place from the initial-state
 distribution. Imports stable-baselines3 at module level: import it only through
-:mod:`ttdp.sim.rl`.
+:mod:`ttdp.sim.rl_envs`.
 """
 
 from __future__ import annotations

@@ -30,6 +30,7 @@ import os
 import numpy as np
 import torch
 
+from ..systems.angles import wrap_angle
 from ..systems.pusher_slider.dynamics import Mode, check_states
 from ..systems.pusher_slider.params import PusherSliderParams
 from .mujoco_model import DEFAULT_CONFIG, MujocoConfig, build_mjcf, substeps
@@ -64,7 +65,7 @@ def require_mujoco():
 
 
 def _wrap(t: np.ndarray) -> np.ndarray:
-    return np.remainder(t + math.pi, 2.0 * math.pi) - math.pi
+    return wrap_angle(torch.from_numpy(np.ascontiguousarray(t, dtype=np.float64))).numpy()
 
 
 def _rot(c: np.ndarray, s: np.ndarray, x: np.ndarray, y: np.ndarray):

@@ -16,14 +16,13 @@ that of the projected state, so a learner bootstraps from the clamped state as t
 with ``"terminate"`` it is a plain termination (with the non-positive reward, leaving early then
 *pays*, which teaches an agent to leave).
 
-This module imports neither gymnasium nor SB3; :func:`make_env` and :func:`make_vec_env` load
-them on first use (the ``gym`` / ``rl`` extras).
+This module imports neither gymnasium nor SB3; the env factories of :mod:`ttdp.sim.rl_envs`
+load them on first use (the ``gym`` / ``rl`` extras).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -44,8 +43,6 @@ __all__ = [
     "GridActions",
     "ActionCodec",
     "sb3_policy",
-    "make_env",
-    "make_vec_env",
 ]
 
 OBS_DIM = 10
@@ -206,66 +203,3 @@ def sb3_policy(
         return u.to(device=states.device, dtype=states.dtype)
 
     return policy
-
-
-def make_env(
-    codec: ActionCodec,
-    params: PusherSliderParams = PAPER,
-    *,
-    init_set: str = "full",
-    on_exit: OnExit = "bootstrap",
-    seconds: float = 50.0,
-) -> Any:
-    """A single gymnasium env of the RL task (needs the ``gym`` extra).
-
-    Args:
-        codec: action encoding (:class:`BoxActions` or :class:`GridActions`).
-        params: model parameters.
-        init_set: initial-state distribution, ``"central"`` or ``"full"``.
-        on_exit: how leaving the domain is reported (see the module docstring).
-        seconds: episode length [s].
-
-    Returns:
-        A ``gymnasium.Env`` (:class:`ttdp.sim._rl_gym.PushingRLEnv`).
-    """
-    from ._rl_gym import PushingRLEnv
-
-    return PushingRLEnv(codec, params, init_set=init_set, on_exit=on_exit, seconds=seconds)
-
-
-def make_vec_env(
-    codec: ActionCodec,
-    n_envs: int,
-    params: PusherSliderParams = PAPER,
-    *,
-    backend: Literal["torch", "dummy", "subproc"] = "torch",
-    init_set: str = "full",
-    on_exit: OnExit = "bootstrap",
-    seconds: float = 50.0,
-    seed: int | None = None,
-) -> Any:
-    """An SB3 ``VecEnv`` of ``n_envs`` episodes (needs the ``rl`` extra).
-
-    ``"torch"``: one batched torch env over ttdp's dynamics (:class:`~ttdp.sim._rl_vec.
-    TorchVecEnv`, no Python loop over envs); ``"dummy"`` / ``"subproc"``: SB3's
-    ``DummyVecEnv`` / ``SubprocVecEnv`` of :func:`make_env` (for comparison).
-    """
-    if backend == "torch":
-        from ._rl_vec import TorchVecEnv
-
-        env = TorchVecEnv(codec, n_envs, params, init_set=init_set, on_exit=on_exit,
-                          seconds=seconds)
-    elif backend in ("dummy", "subproc"):
-        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-        fns: list[Callable[[], Any]] = [
-            lambda: make_env(codec, params, init_set=init_set, on_exit=on_exit, seconds=seconds)
-        ] * n_envs
-        env = DummyVecEnv(fns) if backend == "dummy" else SubprocVecEnv(fns)
-    else:
-        raise ValueError(
-            f"argument 'backend': expected 'torch', 'dummy' or 'subproc', got {backend!r}"
-        )
-    if seed is not None:
-        env.seed(seed)
-    return env

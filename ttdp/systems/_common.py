@@ -1,21 +1,13 @@
-"""Helpers shared by the reference systems: angle wrapping and named-preset lookup."""
+"""Named-preset lookup shared by the reference systems."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import TypeVar
 
-import torch
-
-__all__ = ["wrap_angle", "resolve_preset"]
+__all__ = ["resolve_preset"]
 
 P = TypeVar("P")
-
-
-def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
-    """Angles (any shape) wrapped to ``[-pi, pi)``."""
-    return torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
 
 
 def resolve_preset(preset: str | P, presets: dict[str, P], cls: type, overrides: dict) -> P:

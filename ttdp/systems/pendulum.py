@@ -25,7 +25,8 @@ import torch
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
-from ._common import resolve_preset, wrap_angle
+from ._common import resolve_preset
+from .angles import wrap_angle
 
 __all__ = [
     "PendulumParams",

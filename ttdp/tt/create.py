@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 
 import torch
 
-from .._validate import check_finite, check_int, check_positive
+from .._validate import check_finite, check_int, check_positive, check_real
 from .grid import Grid
-from .round import _truncation_rank
+from .round import truncation_rank
 from .tensor import TT
 
 __all__ = ["zeros", "ones", "const", "rand", "from_dense"]
@@ -48,21 +47,6 @@ def _resolve_dtype(dtype: torch.dtype | None) -> torch.dtype:
     return dtype
 
 
-def _real(name: str, value: float | torch.Tensor) -> float:
-    if isinstance(value, torch.Tensor):
-        if value.numel() != 1:
-            raise ValueError(
-                f"argument '{name}': expected a scalar, got shape {tuple(value.shape)}"
-            )
-        value = value.item()
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"argument '{name}': expected a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"argument '{name}': expected a finite number, got {value!r}")
-    return v
-
-
 def const(
     value: float,
     shape: Shape,
@@ -83,7 +67,7 @@ def const(
     Returns:
         TT with all ranks 1; core 0 holds ``value``, the others ones.
     """
-    v = _real("value", value)
+    v = check_real("value", value)
     dims, grid = _resolve_shape(shape, grid)
     dt = _resolve_dtype(dtype)
     cores = [torch.ones(1, n, 1, device=device, dtype=dt) for n in dims]
@@ -224,7 +208,7 @@ def from_dense(
     for k in range(d - 1):
         mat = rest.reshape(r * dims[k], -1)
         u, s, vh = torch.linalg.svd(mat, full_matrices=False)
-        rk = _truncation_rank(s, delta, max_rank)
+        rk = truncation_rank(s, delta, max_rank)
         cores.append(u[:, :rk].reshape(r, dims[k], rk))
         rest = s[:rk, None] * vh[:rk]
         r = rk

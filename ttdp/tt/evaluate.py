@@ -5,8 +5,8 @@ from __future__ import annotations
 import torch
 
 from .._validate import check_int, check_tensor
-from ._kernels import SliceTable, chain_mv, next_index
 from .grid import Grid, OutOfRange
+from .kernels import SliceTable, chain_mv, next_index
 from .tensor import TT
 
 __all__ = ["eval_indices", "eval_points", "point_slices", "DEFAULT_MAX_BATCH"]

@@ -7,8 +7,9 @@ The file holds only tensors, lists, dicts, strings and numbers, so it loads with
      "dtype": "float64", "cores": [tensor (r, n, r'), ...], "grid": Grid.to_dict() | None,
      "metadata": "<JSON text>", "sha256": "<hex>"}
 
-``sha256`` is :func:`ttdp._io.content_hash` of all other entries; :func:`load` recomputes it and
-rejects a file whose content differs (a corrupt byte that still unpickles). Files written before
+``sha256`` is the content hash of all other entries, written and checked by
+:func:`ttdp._io.save_versioned` / :func:`ttdp._io.read_versioned`: :func:`load` rejects a file
+whose content differs (a corrupt byte that still unpickles). Files written before
 the hash existed have no such entry and still load, unverified.
 
 :func:`to_state` / :func:`from_state` give the same dict (without metadata) for embedding a TT
@@ -23,7 +24,7 @@ from typing import Any
 
 import torch
 
-from .._io import HASH_KEY, atomic_save, content_hash, first_line, verify_hash
+from .._io import PathLike, check_format, first_line, read_versioned, save_versioned
 from .grid import Grid
 from .tensor import TT
 
@@ -41,7 +42,6 @@ __all__ = [
 FORMAT = "ttdp.tt"
 VERSION = 1
 
-PathLike = str | os.PathLike
 
 
 class TTFileError(ValueError):
@@ -104,15 +104,9 @@ def _from_state(
         raise TypeError(f"argument 'dtype': expected a floating torch.dtype, got {dtype!r}")
     if not isinstance(state, dict):
         raise _fail(where, f"expected a dict, got {type(state).__name__}")
-    fmt = state.get("format")
-    if fmt != FORMAT:
-        raise _fail(where, f"not a ttdp TT (format {fmt!r}, expected {FORMAT!r})")
-    ver = state.get("version")
-    if isinstance(ver, bool) or not isinstance(ver, int):
-        raise _fail(where, f"format version must be an int, got {ver!r}")
-    if ver != VERSION:
-        newer = " (written by a newer ttdp?)" if ver > VERSION else ""
-        raise _fail(where, f"unsupported format version {ver}{newer}; this ttdp reads {VERSION}")
+    reason = check_format(state, format=FORMAT, version=VERSION, kind="TT")
+    if reason is not None:
+        raise _fail(where, reason)
     missing = [k for k in ("cores", "shape", "ranks", "grid") if k not in state]
     if missing:
         raise _fail(where, f"missing entries {missing}")
@@ -144,20 +138,9 @@ def _from_state(
 
 
 def _read(path: PathLike) -> tuple[dict[str, Any], str]:
-    where = f"TT file '{os.fspath(path)}'"
-    if not os.path.exists(path):
-        raise _fail(where, "no such file")
-    if os.path.isdir(path):
-        raise _fail(where, "is a directory, expected a file")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # corrupt input raises many types (RuntimeError, EOFError, ...)
-        raise _fail(where, f"unreadable or corrupt ({type(e).__name__}: {first_line(e)})") from e
-    if not isinstance(state, dict):
-        raise _fail(where, f"not a ttdp TT file (holds a {type(state).__name__})")
-    if not verify_hash(state):
-        raise _fail(where, "corrupt: content does not match its stored sha256 hash")
-    return state, where
+    state = read_versioned(path, format=FORMAT, version=VERSION, kind="TT", label="TT file",
+                           error=TTFileError)
+    return state, f"TT file '{os.fspath(path)}'"
 
 
 def save(tt: TT, path: PathLike, *, metadata: dict[str, Any] | None = None) -> None:
@@ -182,8 +165,8 @@ def save(tt: TT, path: PathLike, *, metadata: dict[str, Any] | None = None) -> N
     except (TypeError, ValueError) as e:
         raise TypeError(f"argument 'metadata': must be JSON-serializable ({e})") from e
     state["metadata"] = text
-    state[HASH_KEY] = content_hash(state)
-    atomic_save(state, path)
+    del state["format"], state["version"]
+    save_versioned(state, path, format=FORMAT, version=VERSION)
 
 
 def load(

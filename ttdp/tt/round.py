@@ -10,10 +10,10 @@ import torch
 from .._validate import check_int, check_positive
 from .tensor import TT
 
-__all__ = ["orthogonalize", "round"]
+__all__ = ["orthogonalize", "round", "truncation_rank"]
 
 
-def _truncation_rank(s: torch.Tensor, delta: float, max_rank: int | None) -> int:
+def truncation_rank(s: torch.Tensor, delta: float, max_rank: int | None) -> int:
     """Smallest rank ``r >= 1`` whose discarded singular values have ``sum s_j^2 <= delta^2``.
 
     Args:
@@ -111,7 +111,7 @@ def round(tt: TT, eps: float, max_rank: int | None = None) -> TT:
     for k in range(tt.d - 1):
         r, n, rr = cores[k].shape
         u, s, vh = torch.linalg.svd(cores[k].reshape(r * n, rr), full_matrices=False)
-        rk = _truncation_rank(s, delta, max_rank)
+        rk = truncation_rank(s, delta, max_rank)
         cores[k] = u[:, :rk].reshape(r, n, rk)
         nxt = cores[k + 1]
         sv = s[:rk, None] * vh[:rk]

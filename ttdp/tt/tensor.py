@@ -1,4 +1,9 @@
-"""The TT container: a list of cores ``(r_{k-1}, n_k, r_k)``, ``r_0 = r_d = 1``, and its grid."""
+"""The TT container (cores ``(r_{k-1}, n_k, r_k)``, ``r_0 = r_d = 1``, and a grid) and its
+entry-wise arithmetic: add, scale, hadamard, which its operators use.
+
+The arithmetic lives here, not in :mod:`ttdp.tt.ops`, so that the container's operators need
+no import of a module that imports the container (no import cycle).
+"""
 
 from __future__ import annotations
 
@@ -6,9 +11,10 @@ from dataclasses import dataclass
 
 import torch
 
+from .._validate import check_real
 from .grid import Grid
 
-__all__ = ["TT"]
+__all__ = ["TT", "add", "scale", "hadamard", "check_tt", "common_grid"]
 
 
 @dataclass(eq=False)
@@ -21,8 +27,9 @@ class TT:
         grid: the grid the tensor lives on (needed to evaluate at points, to save, and by
             TTGO); ``None`` for a plain tensor. Its shape must equal the TT's shape.
 
-    Arithmetic operators (``+ - *`` with TTs or scalars, unary ``-``) call :mod:`ttdp.tt.ops`;
-    ranks add under ``+`` and multiply under the Hadamard ``*``; use :func:`ttdp.tt.round` after.
+    Arithmetic operators (``+ - *`` with TTs or scalars, unary ``-``) call :func:`add`,
+    :func:`scale` and :func:`hadamard`; ranks add under ``+`` and multiply under the Hadamard
+    ``*``; use :func:`ttdp.tt.round` after.
     """
 
     cores: list[torch.Tensor]
@@ -119,39 +126,133 @@ class TT:
             f"device={self.device})"
         )
 
-    # Operators delegate to ops (imported lazily: ops imports this module).
     def __add__(self, other):
-        from .ops import add
-
         return add(self, other)
 
     __radd__ = __add__
 
     def __sub__(self, other):
-        from .ops import add, scale
-
         return add(self, scale(other, -1.0) if isinstance(other, TT) else -other)
 
     def __rsub__(self, other):
-        from .ops import add, scale
-
         return add(scale(self, -1.0), other)
 
     def __neg__(self):
-        from .ops import scale
-
         return scale(self, -1.0)
 
     def __mul__(self, other):
-        from .ops import hadamard, scale
-
         return hadamard(self, other) if isinstance(other, TT) else scale(self, other)
 
     __rmul__ = __mul__
 
     def __truediv__(self, other):
-        from .ops import scale
-
         if isinstance(other, TT):
             return NotImplemented
         return scale(self, 1.0 / other)
+
+
+Scalar = float | int | torch.Tensor
+
+
+def check_tt(name: str, x: object) -> TT:
+    """``x`` if it is a TT; otherwise a TypeError naming the argument ``name``."""
+    if not isinstance(x, TT):
+        raise TypeError(f"argument '{name}': expected a TT, got {type(x).__name__}")
+    return x
+
+
+def common_grid(a: TT, b: TT) -> Grid | None:
+    """Check two TTs can be combined entry-wise; return the grid of the result."""
+    if a.shape != b.shape:
+        raise ValueError(f"arguments 'a' and 'b': shapes differ, {a.shape} vs {b.shape}")
+    if a.dtype != b.dtype or a.device != b.device:
+        raise ValueError(
+            f"arguments 'a' and 'b': a is {a.dtype} on {a.device}, b is {b.dtype} on {b.device}; "
+            "convert one with .to(device, dtype)"
+        )
+    if a.grid is not None and b.grid is not None and a.grid != b.grid:
+        k = next(i for i, (x, y) in enumerate(zip(a.grid.axes, b.grid.axes, strict=True)) if x != y)
+        raise ValueError(
+            f"arguments 'a' and 'b': grids differ at axis {k} "
+            f"('{a.grid.axes[k].name}' vs '{b.grid.axes[k].name}'); use .with_grid() if the "
+            "cores really live on the same grid"
+        )
+    return a.grid if a.grid is not None else b.grid
+
+
+def add(a: TT | Scalar, b: TT | Scalar) -> TT:
+    """Entry-wise sum of two TTs, or of a TT and a scalar.
+
+    Cores are stacked block-diagonally, so ranks add (a scalar adds rank 1, zero adds nothing);
+    call :func:`ttdp.tt.round` afterwards to recompress.
+
+    Args:
+        a, b: TTs of the same shape, dtype and device (grids equal, or ``None`` on one side),
+            or one TT and a finite real scalar.
+
+    Returns:
+        TT on the common grid.
+    """
+    if not isinstance(a, TT) and isinstance(b, TT):
+        a, b = b, a
+    a = check_tt("a", a)
+    if not isinstance(b, TT):
+        v = check_real("b", b)
+        if v == 0.0:
+            return TT(list(a.cores), a.grid)
+        # the constant as a rank-1 TT (as ttdp.tt.create.const builds it)
+        ones = [torch.ones(1, n, 1, device=a.device, dtype=a.dtype) for n in a.shape]
+        b = TT([ones[0] * v, *ones[1:]])
+    grid = common_grid(a, b)
+    if a.d == 1:
+        return TT([a.cores[0] + b.cores[0]], grid)
+    cores = [torch.cat([a.cores[0], b.cores[0]], dim=2)]
+    for ca, cb in zip(a.cores[1:-1], b.cores[1:-1], strict=True):
+        (ra, n, ra2), (rb, _, rb2) = ca.shape, cb.shape
+        c = ca.new_zeros(ra + rb, n, ra2 + rb2)
+        c[:ra, :, :ra2] = ca
+        c[ra:, :, ra2:] = cb
+        cores.append(c)
+    cores.append(torch.cat([a.cores[-1], b.cores[-1]], dim=0))
+    return TT(cores, grid)
+
+
+def scale(a: TT, alpha: Scalar) -> TT:
+    """``alpha * a`` (ranks unchanged).
+
+    Args:
+        a: tensor train.
+        alpha: finite real scalar (number or one-element tensor).
+
+    Returns:
+        TT on ``a``'s grid; only core 0 is multiplied, the other cores are shared with ``a``.
+    """
+    a = check_tt("a", a)
+    v = check_real("alpha", alpha)
+    return TT([a.cores[0] * v, *a.cores[1:]], a.grid)
+
+
+def hadamard(a: TT | Scalar, b: TT | Scalar) -> TT:
+    """Entry-wise product of two TTs (ranks multiply), or of a TT and a scalar.
+
+    Core ``k`` of the result is the Kronecker product of the slices,
+    ``C_k[:, i, :] = A_k[:, i, :] (x) B_k[:, i, :]``.
+
+    Args:
+        a, b: TTs of the same shape, dtype and device (grids equal or ``None`` on one side),
+            or one TT and a scalar.
+
+    Returns:
+        TT with ranks ``r_k(a) * r_k(b)`` on the common grid.
+    """
+    if not isinstance(a, TT) and isinstance(b, TT):
+        a, b = b, a
+    a = check_tt("a", a)
+    if not isinstance(b, TT):
+        return scale(a, b)
+    grid = common_grid(a, b)
+    cores = []
+    for ca, cb in zip(a.cores, b.cores, strict=True):
+        (ra, n, ra2), (rb, _, rb2) = ca.shape, cb.shape
+        cores.append(torch.einsum("anb,cnd->acnbd", ca, cb).reshape(ra * rb, n, ra2 * rb2))
+    return TT(cores, grid)

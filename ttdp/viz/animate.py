@@ -11,7 +11,7 @@ import numpy as np
 
 from ..systems.pusher_slider.params import PusherSliderParams
 from .draw import atomic_output, draw_block, draw_pusher, draw_target, new_figure, setup_axes
-from .trajectories import _as_np
+from .trajectories import as_numpy
 
 __all__ = ["animate_episode", "ffmpeg_available"]
 
@@ -56,7 +56,7 @@ def animate_episode(
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    x = _as_np(states)
+    x = as_numpy(states)
     if x.ndim != 2 or x.shape[1] != 6 or x.shape[0] < 1 or not np.all(np.isfinite(x)):
         raise ValueError(f"argument 'states': expected finite (T+1, 6) states, got shape {x.shape}")
     path = Path(path)

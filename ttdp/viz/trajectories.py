@@ -17,10 +17,11 @@ import torch
 from ..systems.pusher_slider.params import PusherSliderParams
 from .draw import draw_block, draw_pusher, draw_target, new_figure, save_figure, setup_axes
 
-__all__ = ["episodes_from_tensor", "plot_trajectories", "plot_rollout"]
+__all__ = ["as_numpy", "episodes_from_tensor", "plot_trajectories", "plot_rollout"]
 
 
-def _as_np(x: Any) -> np.ndarray:
+def as_numpy(x: Any) -> np.ndarray:
+    """``x`` (tensor or array-like) as a float64 numpy array on the CPU."""
     if isinstance(x, torch.Tensor):
         return x.detach().cpu().double().numpy()
     return np.asarray(x, dtype=float)
@@ -33,7 +34,7 @@ def episodes_from_tensor(states: Any, lengths: Sequence[int] | None = None) -> l
         states: ``(T+1, N, 6)`` states.
         lengths: optional number of steps ``T_i`` per episode (e.g. up to a domain exit).
     """
-    x = _as_np(states)
+    x = as_numpy(states)
     if x.ndim != 3 or x.shape[2] != 6:
         raise ValueError(f"argument 'states': expected shape (T+1, N, 6), got {x.shape}")
     n = x.shape[1]
@@ -76,7 +77,7 @@ def plot_trajectories(
     """
     if isinstance(episodes, (torch.Tensor, np.ndarray)) and np.ndim(episodes) == 3:
         episodes = episodes_from_tensor(episodes)
-    eps = [_as_np(e) for e in episodes]
+    eps = [as_numpy(e) for e in episodes]
     for i, e in enumerate(eps):
         if e.ndim != 2 or e.shape[1] != 6 or e.shape[0] < 1:
             raise ValueError(

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import torch
 
 from ..._validate import check_tensor
+from ..angles import wrap_angle
 from .params import PusherSliderParams
 
 __all__ = [
@@ -125,19 +126,6 @@ def face_rotation(face: torch.Tensor, dtype: torch.dtype) -> tuple[torch.Tensor,
 
 def _rotate(c: torch.Tensor, s: torch.Tensor, x: torch.Tensor, y: torch.Tensor):
     return c * x - s * y, s * x + c * y
-
-
-def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
-    """``((theta + pi) mod 2 pi) - pi`` in ``[-pi, pi)`` (any shape, float).
-
-    Angles already in ``[-pi, pi)`` are returned unchanged (bit for bit), so wrapping is
-    idempotent and adds no round-off to steps that do not cross the cut.
-    """
-    w = torch.remainder(theta + math.pi, 2.0 * math.pi) - math.pi
-    # remainder can round up to exactly 2 pi for tiny negative arguments
-    w = torch.where(w >= math.pi, w - 2.0 * math.pi, w)
-    inside = (theta >= -math.pi) & (theta < math.pi)
-    return torch.where(inside, theta, w)
 
 
 def pusher_world_position(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:

@@ -1,4 +1,4 @@
-"""Row vectors times their own core slices: the internal kernel of TT evaluation and TTGO.
+"""Row vectors times their own core slices: the shared kernel of TT evaluation and TTGO.
 
 Each of ``B`` row vectors ``v[b]`` multiplies its own (optionally interpolated) core slice
 ``core[:, i[b], :]``. Gathering ``B`` slices and calling ``bmm`` moves ``B r r'`` numbers and runs
@@ -9,8 +9,9 @@ short axes and narrow right ranks one dense GEMM ``(B, r) @ (r, n r')`` followed
 faster still: it does ``n`` times the flops, but dense GEMM runs ~10x faster per element than
 the sparse product, whose per-entry index work also dominates when ``r'`` is small.
 
-Internal (no argument checks: it runs thousands of times per solve); callers validate. Used by
-TT evaluation (:mod:`ttdp.tt.evaluate`) and TTGO (conditioning, beams, refinement).
+No argument checks (it runs thousands of times per solve): callers validate. Public to the
+packages above ``ttdp.tt`` that evaluate cores themselves: TT evaluation
+(:mod:`ttdp.tt.evaluate`), TTGO (conditioning, beams, refinement) and the policy runtime.
 """
 
 from __future__ import annotations
