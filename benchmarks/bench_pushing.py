@@ -24,7 +24,7 @@ import torch
 from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
 from ttdp.compare import COMPARISON_NOTES, compare_policies, comparison_markdown
-from ttdp.experiments import bench_run
+from ttdp.experiments import bench_run, training_line
 from ttdp.runs import load_policy, read_history
 from ttdp.sim import CentrePushBaseline, FeedbackPushBaseline
 
@@ -80,7 +80,7 @@ def main() -> None:
     ]
     lines += [
         "",
-        f"Training: {len(its)} iterations, {sum(secs):.0f} s in all, "
+        training_line(hist) + " "
         f"{statistics.fmean(secs) if secs else float('nan'):.2f} s per iteration (median "
         f"{statistics.median(secs) if secs else float('nan'):.2f} s), final ranks V "
         f"{max(its[-1]['ranks_v']) if its else '?'} / A {max(its[-1]['ranks_a']) if its else '?'}"

@@ -153,9 +153,11 @@ def run_experiments(
     lines = [
         f"# Pushing experiments in simulation (preset `{preset.name}`)",
         "",
-        f"Run: `{run.path}`. Model: quasi-static pusher-slider (spec), dt = {preset.params.dt} s, "
-        f"episodes of {episode_steps(preset.params)} steps (50 s). Reward mode: "
-        f"`{preset.params.reward.mode}`.",
+        f"Run: `{run.path}`. Model: quasi-static pusher-slider (`docs/pusher_slider.md`), "
+        f"dt = {preset.params.dt} s, episodes of {episode_steps(preset.params)} steps (50 s). "
+        f"Reward mode: `{preset.params.reward.mode}`.",
+        "",
+        training_line(read_history(run)),
         "",
         f"## Success rate ({episodes} seeded starts per set; the paper reports 100%)",
         "",
@@ -244,6 +246,19 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
+
+
+def training_line(history: dict[str, list[dict]]) -> str:
+    """One sentence on a run's training time, from its ``history.json`` (the one source of the
+    figure that the README and ``benchmarks/RESULTS.md`` quote)."""
+    its, evs = history["iterations"], history["evaluations"]
+    solve = sum(float(r["total_seconds"]) for r in its)
+    evaluate = sum(float(r["seconds"]) for r in evs)
+    eps = sorted({int(r["episodes"]) for r in evs})
+    per = f" ({len(evs)} x {eps[0]} starts)" if len(eps) == 1 else ""
+    return (f"Training: {len(its)} iterations, {solve:.0f} s of solver iterations and "
+            f"{evaluate:.0f} s of periodic evaluations{per}, {solve + evaluate:.0f} s in all "
+            "(from the run's `history.json`).")
 
 
 def _median_seconds(fn: Callable[[], Any], repeats: int) -> float:

@@ -1,6 +1,7 @@
 """Pusher-slider: quasi-static planar pushing with contact modes and face switching.
 
-Model: quasi-static pushing (see :mod:`.dynamics`). Pure batched functions plus frozen
+Model: quasi-static pushing, specified in ``docs/pusher_slider.md`` ("spec section N" in
+this package). Pure batched functions plus frozen
 parameters: :func:`step`, :func:`mode`, :func:`reward`, :func:`project`, with presets
 :data:`PAPER`, :data:`AUTHORS_CODE`, :data:`WEIGHTED` and grids :data:`PAPER_GRID`,
 :data:`QUICK_GRID`, :data:`TINY_GRID`.

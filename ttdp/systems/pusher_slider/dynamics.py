@@ -2,9 +2,9 @@
 
 Implements the pusher-slider model: frames and faces, contact modes, face switching, wrapping
 and clipping, the weighted block and the disturbance (quasi-static pushing with an ellipsoidal
-limit surface after Hogan & Rodriguez, WAFR 2016). "Spec section N" in this package refers to
-the numbered parts of that model's design notes, summarised in these docstrings. Everything is
-batched over the first axis, pure torch, and follows the device and dtype of ``states``.
+limit surface after Hogan & Rodriguez, WAFR 2016), specified in ``docs/pusher_slider.md``;
+"spec section N" in this package refers to its numbered sections. Everything is batched over
+the first axis, pure torch, and follows the device and dtype of ``states``.
 
 State ``(N, 6)``: ``[s_x, s_y, s_theta, p_x, p_y, c_c]`` in ``[m, m, rad, m, m, face]``, where
 ``(p_x, p_y)`` is the pusher centre in the frame of face ``c_c``. Action ``(N, 3)``:

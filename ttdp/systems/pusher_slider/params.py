@@ -1,7 +1,7 @@
 """Pusher-slider parameters: geometry, friction, limit surface, switches, reward config, presets.
 
 Parameters of the pusher-slider model (geometry, face switches, domain, reward, the weighted
-block and the authors'-code compatibility options).
+block and the authors'-code compatibility options), as specified in ``docs/pusher_slider.md``.
 The limit-surface constant ``c`` is derived from the geometry (uniform pressure: closed form;
 off-centre load: planar Winkler pressure integrated by vectorized Gauss-Legendre quadrature).
 """
