@@ -13,11 +13,15 @@ import torch
 
 from .._validate import check_int, check_tensor
 from ..optim import Prepared, argmax, prepare
+from ..tt.evaluate import point_slices
 from ..tt.tensor import TT
 from .problem import ProjectFn
 from .solution import Solution
 
 __all__ = ["Policy"]
+
+# Action nodes (best first by A) whose step is checked before falling back to all of them.
+_CANDIDATES = 32
 
 PathLike = str | os.PathLike
 AdmissibleFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -74,7 +78,7 @@ class Policy:
         self._action_inv = inv
         self._copies: dict[tuple[str, torch.dtype], TT] = {}
         self._prepared: dict[tuple[str, torch.dtype], Prepared] = {}
-        self._all_actions: dict[tuple[str, torch.dtype], torch.Tensor] = {}
+        self._all_actions: dict[tuple[str, torch.dtype], tuple[torch.Tensor, torch.Tensor]] = {}
 
     @classmethod
     def load(
@@ -139,16 +143,39 @@ class Policy:
             out[s : s + self.max_batch] = acts
         return out[0] if single else out
 
-    def _actions_grid(self, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
-        """Every node of the action grid, ``(M, m)`` natural order."""
+    def _action_table(self, device: torch.device, dtype: torch.dtype):
+        """Every node of the action grid and the action-side factor of ``A`` over them.
+
+        Returns ``(actions (M, m) natural order, suffix (r, M))``: ``A(s, a_j)`` at the state's
+        row vector ``v`` (the state cores contracted, ``(r,)``) is ``v @ suffix[:, j]``.
+        """
         key = (str(device), dtype)
-        all_a = self._all_actions.get(key)
-        if all_a is None:
-            g = self._action_grid
-            idx = torch.cartesian_prod(*[torch.arange(n) for n in g.shape]).reshape(-1, g.d)
-            all_a = g.values(idx, dtype=dtype).to(device)
-            self._all_actions[key] = all_a
-        return all_a
+        tab = self._all_actions.get(key)
+        if tab is None:
+            a = self._advantage(device, dtype)
+            n = self.n_state
+            axes = a.grid.axes[n:]
+            idx = torch.cartesian_prod(*[torch.arange(ax.n) for ax in axes]).reshape(-1, len(axes))
+            vals = torch.stack([ax.values(idx[:, j], dtype=dtype) for j, ax in enumerate(axes)], 1)
+            suffix = a.cores[n]
+            for core in a.cores[n + 1 :]:
+                r0 = suffix.shape[0]
+                suffix = (suffix.reshape(-1, core.shape[0]) @ core.reshape(core.shape[0], -1))
+                suffix = suffix.reshape(r0, -1, core.shape[2])
+            tab = (vals[:, self._action_inv].to(device), suffix[:, :, 0])
+            self._all_actions[key] = tab
+        return tab
+
+    def _scores(self, x: torch.Tensor) -> torch.Tensor:
+        """``A`` at every action node for projected states ``x (k, n)`` -> ``(k, M)``."""
+        a = self._advantage(x.device, x.dtype)
+        _, suffix = self._action_table(x.device, x.dtype)
+        xs = x[:, self.state_order].to(a.dtype)
+        v = torch.ones(x.shape[0], 1, dtype=a.dtype, device=a.device)
+        for k in range(self.n_state):
+            i0, i1, w = a.grid.axes[k].locate(xs[:, k], "clamp")
+            v = torch.bmm(v.unsqueeze(1), point_slices(a.cores[k], i0, i1, w)).squeeze(1)
+        return v @ suffix
 
     def _enforce(self, raw: torch.Tensor, x: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
         """Replace inadmissible actions by the best admissible action node (exact search)."""
@@ -157,19 +184,30 @@ class Policy:
             return acts
         acts = acts.clone()
         bad = (~ok).nonzero().squeeze(1)
-        all_a = self._actions_grid(x.device, x.dtype)
+        all_a, _ = self._action_table(x.device, x.dtype)
         m_all = all_a.shape[0]
         per = max(1, self.max_batch // m_all)
+        top = min(_CANDIDATES, m_all)
         for start in range(0, bad.numel(), per):
             rows = bad[start : start + per]
             k = rows.numel()
-            aa = all_a.repeat(k, 1)
-            adm = self.admissible(raw[rows].repeat_interleave(m_all, 0), aa).view(k, m_all)
-            val = self.advantage(x[rows].repeat_interleave(m_all, 0), aa).view(k, m_all)
-            val = val.masked_fill(~adm, -math.inf)
-            best = val.argmax(dim=1)
+            val = self._scores(x[rows])
+            # The model is only stepped for the best few nodes of each state (in order of A);
+            # the rows with none of them admissible check every node.
+            cand = val.topk(top, dim=1).indices
+            adm = self.admissible(raw[rows].repeat_interleave(top, 0),
+                                  all_a[cand.reshape(-1)]).view(k, top)
             has = adm.any(dim=1)
-            acts[rows[has]] = all_a[best[has]]
+            first = adm.to(torch.int8).argmax(dim=1)
+            acts[rows[has]] = all_a[cand[has, first[has]]]
+            rest = (~has).nonzero().squeeze(1)
+            if rest.numel() and top < m_all:
+                r = rows[rest]
+                adm = self.admissible(raw[r].repeat_interleave(m_all, 0),
+                                      all_a.repeat(r.numel(), 1)).view(r.numel(), m_all)
+                best = val[rest].masked_fill(~adm, -math.inf).argmax(dim=1)
+                got = adm.any(dim=1)
+                acts[r[got]] = all_a[best[got]]
         return acts
 
     __call__ = act
