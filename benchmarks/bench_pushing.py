@@ -27,10 +27,33 @@ from ttdp.compare import COMPARISON_NOTES, compare_policies, comparison_markdown
 from ttdp.experiments import bench_run
 from ttdp.runs import load_policy, read_history
 from ttdp.sim import CentrePushBaseline, FeedbackPushBaseline
+from ttdp.sim.initial_states import initial_states
+from ttdp.sim.metrics import PRIMARY
 
 SECTION = "## Pushing"
 
 
+def straight_line_times(which: str, episodes: int, params) -> torch.Tensor:
+    """``(episodes,)`` s: distance from each start into the primary box at the top normal
+    pusher speed (a straight centre push, no turning): a reference for the time to reach."""
+    x = initial_states(which, n=episodes, params=params)
+    gap = (x[:, :2].abs() - PRIMARY.box[0]).clamp(min=0.0).norm(dim=1)
+    return gap / params.v_n_bounds[1]
+
+
+def reach_reference(evals, episodes: int, params) -> str:
+    """One line per set: the straight-line time and what 0.5x the feedback baseline means."""
+    out = []
+    for which in dict.fromkeys(e.which for e in evals):
+        t = float(straight_line_times(which, episodes, params).median())
+        here = {e.policy: e.summary["entry_time_median"] for e in evals if e.which == which}
+        fb, tt = here.get("feedback baseline"), here.get("TT policy")
+        out.append(
+            f"- {which}: straight-line time at {params.v_n_bounds[1]:g} m/s, median {t:.2f} s; "
+            f"TT policy {tt:.2f} s ({tt / t:.2f}x it); 0.5x the feedback baseline would be "
+            f"{0.5 * fb:.2f} s ({0.5 * fb / t:.2f}x it)."
+        )
+    return "\n".join(out)
 
 
 def main() -> None:
@@ -73,6 +96,12 @@ def main() -> None:
         "and |theta| <= 0.1 rad):",
         "",
         comparison_markdown(evals, reference="TT policy"),
+        "",
+        "Time to reach against the shortest conceivable push (the block's centre does not "
+        "outrun the pusher's normal speed on a straight centre push; every start also has an "
+        "angle of up to pi to correct, which this ignores):",
+        "",
+        reach_reference(evals, a.episodes, run.preset.params),
         "",
         COMPARISON_NOTES + " Rollout wall times (s, this process, "
         f"{a.threads} thread(s)): "

@@ -149,10 +149,14 @@ class _Context:
         res = cross(fn, grid, start=start, **kw)
         evals, sweeps = int(res.info.evaluations), int(res.info.sweeps)
         if start is not None and not res.info.error <= cfg.retry_factor * eps:
-            # The warm start misled the cross (its validation error says so): redo it cold.
-            res = cross(fn, grid, start=None, **kw)
-            evals += int(res.info.evaluations)
-            sweeps += int(res.info.sweeps)
+            # The warm start misled the cross (its validation error says so): redo it cold, and
+            # keep whichever is more accurate (measured on `paper`: a cold cross that runs out
+            # of sweeps can be 30x worse than the warm one it replaced).
+            cold = cross(fn, grid, start=None, **kw)
+            evals += int(cold.info.evaluations)
+            sweeps += int(cold.info.sweeps)
+            if cold.info.error <= res.info.error:
+                res = cold
         unchanged = res.info.warm == "unchanged"
         return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error), unchanged)
 
