@@ -186,3 +186,29 @@ def test_skipped_value_update_does_not_read_as_convergence():
     assert skipped, "the set-up must produce a skipped value update"
     assert all(d > 0.0 for d in deltas), deltas
     assert sol.stop_reason is SolveStop.MAX_ITERATIONS
+
+
+def test_slice_test_setting_reaches_the_crosses(monkeypatch):
+    # The solver hands its slice_factor to every cross; without the slice test the value still
+    # matches the run with it (the pendulum has no thin slice the global test could miss).
+    import ttdp.dp.solver as solver_mod
+
+    seen = []
+    real = solver_mod.cross
+
+    def spy(*args, **kw):
+        seen.append(kw.get("slice_factor", "missing"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(solver_mod, "cross", spy)
+    prob = small_pendulum()
+    cfg = SMALL.replace(max_iterations=8)
+    a = solve(prob, cfg)
+    assert set(seen) == {4.0}
+    seen.clear()
+    b = solve(prob, cfg.replace(slice_factor=None))
+    assert seen and set(seen) == {None}
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert float((va - vb).norm() / va.norm()) < 1e-2
+    with pytest.raises(ValueError, match="slice_factor"):
+        SolverConfig(slice_factor=-1.0)

@@ -56,6 +56,10 @@ class SolverConfig:
         cache_policy: remember ``pi^k(s)`` per grid state within an iteration, so the ``n_v``
             value updates never recompute the argmax at a state already seen.
         kick_rank: rank enrichment per cross sweep (``None``: the cross default).
+        slice_factor: the one-node-slice test of both crosses
+            (:attr:`ttdp.tt.CrossConfig.slice_factor`); ``None`` keeps only the test over the
+            whole grid. On axes of ~200 nodes each slice holds ~5 validation points, and the
+            noisy per-slice estimates add pivots that the function does not need.
     """
 
     eps_v: float = 1e-3
@@ -79,6 +83,7 @@ class SolverConfig:
     retry_factor: float = 10.0
     cache_policy: bool = True
     kick_rank: int | None = None
+    slice_factor: float | None = 4.0
 
     def __post_init__(self) -> None:
         check_positive("eps_v", self.eps_v)
@@ -124,6 +129,8 @@ class SolverConfig:
         check_positive("retry_factor", self.retry_factor)
         if self.kick_rank is not None:
             check_int("kick_rank", self.kick_rank, minimum=1)
+        if self.slice_factor is not None:
+            check_positive("slice_factor", self.slice_factor)
         for name in ("warm_start", "cache_policy"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"argument '{name}': expected a bool, got {getattr(self, name)!r}")

@@ -133,7 +133,8 @@ class _Context:
         """TT-Cross of ``fn`` on ``grid``, warm-started from ``start`` where that helps."""
         cfg = self.cfg
         kw = dict(eps=eps, max_rank=max_rank, max_sweeps=max_sweeps, seed=seed,
-                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device)
+                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device,
+                  slice_factor=cfg.slice_factor)
         if cfg.kick_rank is not None:
             kw["kick_rank"] = cfg.kick_rank
         # A zero TT (V^0) carries no pivot information: start such a cross cold.
