@@ -95,10 +95,15 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         grids=PAPER_GRID,
         params=PAPER,
         gamma=DISCOUNT,
+        # Measured on this grid (benchmarks/RESULTS.md, "Pushing: paper preset"): with 5
+        # advantage sweeps the warm cross fell behind from iteration 12 (error 2-3x eps) and
+        # the cold retry could not catch up; with the one-node-slice test the ~5 validation
+        # points per node of the 200-node axes added pivots the functions did not need (V rank
+        # 21 -> 46, A at its cap by iteration 19). Both are off here.
         solver=SolverConfig(
-            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, max_sweeps_v=5,
-            max_sweeps_a=5, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
-            reward_scaling=RewardScaling.DT, max_batch=10**5,
+            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=150, max_sweeps_v=5,
+            max_sweeps_a=8, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
+            reward_scaling=RewardScaling.DT, max_batch=10**5, slice_factor=None,
         ),
         eval_every=5,
         eval_episodes=100,
