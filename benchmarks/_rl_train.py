@@ -16,10 +16,11 @@ from typing import Any
 
 import torch
 
-from ttdp.runs import evaluate_policy, read_run
+from ttdp.runs import read_run
 from ttdp.sim import initial_states
 from ttdp.sim.rl import BoxActions, GridActions, sb3_policy
 from ttdp.sim.rl_envs import make_vec_env
+from ttdp.systems.pusher_slider import evaluate_policy
 
 __all__ = ["AgentConfig", "CONFIGS", "train_agent", "median_seconds", "summary"]
 

@@ -42,9 +42,9 @@ from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 from ttdp.deploy import export_run, load_runtime
 from ttdp.dp import Policy, Solution, SolverConfig
 from ttdp.optim import EXACT
-from ttdp.runs import evaluate_policy, load_policy
+from ttdp.runs import load_policy
 from ttdp.runtime import PolicyRuntime, export_onnx
-from ttdp.systems.pusher_slider import PAPER, PAPER_GRID, project, projection_spec
+from ttdp.systems.pusher_slider import PAPER, PAPER_GRID, evaluate_policy, project, projection_spec
 from ttdp.tt import TT
 
 SECTION = "## Policy runtime"

@@ -27,8 +27,8 @@ from ttdp.compare import COMPARISON_NOTES, compare_policies, comparison_markdown
 from ttdp.experiments import bench_run, training_line
 from ttdp.runs import load_policy, read_history
 from ttdp.sim import CentrePushBaseline, FeedbackPushBaseline
-from ttdp.sim.initial_states import initial_states
-from ttdp.sim.metrics import PRIMARY
+from ttdp.systems.pusher_slider.initial_states import initial_states
+from ttdp.systems.pusher_slider.metrics import PRIMARY
 
 SECTION = "## Pushing"
 

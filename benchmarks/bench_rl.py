@@ -36,8 +36,9 @@ from _results import write_section  # noqa: E402
 from _rl_train import CONFIGS, median_seconds, summary, train_agent  # noqa: E402
 
 from ttdp._io import atomic_write_text  # noqa: E402
-from ttdp.runs import evaluate_policy, load_policy, read_history, read_run  # noqa: E402
+from ttdp.runs import load_policy, read_history, read_run  # noqa: E402
 from ttdp.sim import initial_states  # noqa: E402
+from ttdp.systems.pusher_slider import evaluate_policy  # noqa: E402
 
 SECTION = "## RL baselines"
 ROOT = Path(__file__).resolve().parents[1]

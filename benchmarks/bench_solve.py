@@ -37,9 +37,13 @@ from ttdp._io import atomic_write_text
 SECTION = "## Solver"
 RAW = Path(__file__).with_name("bench_solve.json")
 
-# (system, preset overrides per size, solver overrides). Sizes grow ~2x per state axis.
+# Per system: its registered task and preset, the preset changes per size, solver overrides.
+# Sizes grow ~2x per state axis. A size is applied to the preset by `resize` (default: replace
+# the preset's fields), so the worker below treats every task alike.
 BENCH: dict[str, dict] = {
     "pendulum": {
+        "task": "pendulum",
+        "preset": "tiny",
         "sizes": [
             dict(n_theta=31, n_omega=31, n_torque=11),
             dict(n_theta=61, n_omega=61, n_torque=21),
@@ -49,6 +53,8 @@ BENCH: dict[str, dict] = {
         "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "point_mass": {
+        "task": "point_mass",
+        "preset": "tiny",
         "sizes": [
             dict(n_pos=31, n_vel=9),
             dict(n_pos=61, n_vel=17),
@@ -58,6 +64,8 @@ BENCH: dict[str, dict] = {
         "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "hybrid_toy": {
+        "task": "hybrid_toy",
+        "preset": "tiny",
         "sizes": [
             dict(n_pos=31, n_speed=6),
             dict(n_pos=61, n_speed=11),
@@ -68,6 +76,8 @@ BENCH: dict[str, dict] = {
         "solver": dict(max_rank_v=256, max_rank_a=256),
     },
     "cartpole": {
+        "task": "cartpole",
+        "preset": "tiny",
         "sizes": [
             dict(n_x=7, n_v=7, n_theta=21, n_omega=15, n_force=5),
             dict(n_x=9, n_v=9, n_theta=31, n_omega=21, n_force=7),
@@ -82,6 +92,9 @@ BENCH: dict[str, dict] = {
     # The flagship: a 6-D state (one discrete axis) and 3-D action (one discrete), solved with
     # the `quick` training preset's solver. The last size is the `quick` grid itself.
     "pusher_slider": {
+        "task": "pusher",
+        "preset": "quick",
+        "resize": "grids",  # sizes are arguments of make_grids, not preset fields
         "sizes": [
             dict(n_block=7, n_theta=8, n_px=3, n_py=3, n_vn=3, n_vt=3),
             dict(n_block=9, n_theta=12, n_px=4, n_py=5, n_vn=5, n_vt=5),
@@ -105,24 +118,26 @@ def _rss_kib(field: str) -> int:
 
 def worker(system: str, size: int, method: str, out: str, threads: int, dense_gib: float) -> None:
     """Run one solve and write its metrics (JSON) and value grid (torch file)."""
+    from dataclasses import replace
+
     import torch
 
-    import ttdp.systems as systems
     from ttdp.dp import DenseConfig, DenseTooLarge, dense_value_iteration, solve, table_bytes
+    from ttdp.systems import get_task
 
     torch.set_num_threads(threads)
     spec = BENCH[system]
-    if system == "pusher_slider":
-        from ttdp.presets import TRAIN_PRESETS
+    task = get_task(spec["task"])
+    preset = task.preset(spec["preset"])
+    sizes = spec["sizes"][size]
+    if spec.get("resize") == "grids":
         from ttdp.systems.pusher_slider import make_grids
-        from ttdp.systems.pusher_slider.task import make_problem
 
-        prob = make_problem(make_grids(f"bench{size}", **spec["sizes"][size]))
-        cfg = TRAIN_PRESETS["quick"].solver.replace(**spec["solver"])
+        preset = replace(preset, grids=make_grids(f"bench{size}", **sizes))
     else:
-        mod = getattr(systems, system)
-        prob = mod.make_problem("tiny", **spec["sizes"][size])
-        cfg = mod.PRESETS["tiny"].solver.replace(**spec["solver"])
+        preset = replace(preset, **sizes)
+    prob = task.make_problem(preset)
+    cfg = preset.solver.replace(**spec["solver"])
     states = 1
     for n in prob.state_grid.shape:
         states *= n
@@ -267,8 +282,9 @@ def render(raw: dict) -> str:
         "(eps, n_v, delta_max as in `ttdp/systems/*.py`) with "
         + ", ".join(f"{s} " + " ".join(f"{k}={v}" for k, v in BENCH[s]["solver"].items())
                     for s in BENCH if BENCH[s]["solver"])
-        + "; pusher_slider with the `quick` training preset's solver (`ttdp/presets.py`: eps "
-        "1e-3, rank caps V/A 40/60, n_v = 2, up to 80 iterations). Dense = "
+        + "; pusher_slider with the `quick` training preset's solver "
+        "(`ttdp/systems/pusher_slider/presets.py`: eps 1e-3, rank caps V/A 40/60, n_v = 2, up "
+        "to 80 iterations). Dense = "
         "`dense_value_iteration` with `n_eval=10, tol=1e-8` (converged to near machine "
         "precision) on the same grid, interpolation and projection, up to a transition table "
         "of `--dense-gib` (4 GiB). Error = relative L2 distance of the TT value function to "

@@ -29,11 +29,19 @@ sys.path.insert(0, str(ROOT))
 from _results import write_section  # noqa: E402
 
 from ttdp._io import atomic_write_text  # noqa: E402
-from ttdp.runs import evaluate_policy, load_policy  # noqa: E402
+from ttdp.runs import load_policy  # noqa: E402
 from ttdp.sim import PAPER_DISTURBANCE  # noqa: E402
-from ttdp.systems.pusher_slider import with_load  # noqa: E402
+from ttdp.systems.pusher_slider import evaluate_policy, with_load  # noqa: E402
 
 ROWS = "full:nominal,central:nominal,full:weight,central:weight,full:disturb,central:disturb"
+
+
+def _simulator(sim: str, params):
+    if sim == "model":
+        return None
+    from ttdp.sim.mujoco import MujocoSimulator
+
+    return MujocoSimulator(params)
 
 
 def main(argv=None) -> int:
@@ -65,7 +73,8 @@ def main(argv=None) -> int:
         for sim in args.sims.split(","):
             t0 = time.perf_counter()
             res = evaluate_policy(policy, run.preset, episodes=args.episodes, which=which,
-                                  params=params, disturbance=dist, sim=sim)  # fmt: skip
+                                  params=params, disturbance=dist,
+                                  simulator=_simulator(sim, params))  # fmt: skip
             m = res.metrics.as_dict()
             rec = {"set": which, "scenario": scen, "sim": sim, **m,
                    "seconds": time.perf_counter() - t0}  # fmt: skip

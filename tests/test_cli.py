@@ -115,13 +115,16 @@ def test_resume_with_other_preset_is_refused(run_dir: Path, capsys) -> None:
         ["train", "pusher"],
         ["evaluate", "x", "--episodes", "0"],
         ["evaluate", "x", "--set", "middle"],
-        ["simulate", "x", "--init", "0.1", "0.2"],
+        ["simulate", "x", "--init", "0.1", "nan", "0.2"],  # --init takes any task's state
     ],
 )
 def test_bad_arguments_exit_2(argv: list[str]) -> None:
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    assert e.value.code == 2
+    # argparse exits (SystemExit); names known only once the task is looked up return 2
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    assert code == 2
 
 
 def test_help_does_not_import_torch() -> None:

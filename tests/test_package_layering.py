@@ -2,9 +2,10 @@
 
 Rules, written once here:
 
-1. Packages import downwards only: ``tt <- optim <- dp <- systems <- viz, sim, runtime <- the
-   top-level modules`` (``ttdp/cli.py``, ``ttdp/runs.py``, ...). ``sim`` may use ``viz`` (the
-   Gymnasium env renders through it); ``runtime`` needs nothing above ``dp``.
+1. Packages import downwards only: ``tt <- optim <- dp <- viz <- systems <- sim, runtime <- the
+   top-level modules`` (``ttdp/cli.py``, ``ttdp/runs.py``, ...). ``viz`` draws from numbers
+   and duck-typed geometry, so a task's renderer (in ``systems/<name>/``) may use it;
+   ``runtime`` needs nothing above ``dp``.
 2. ``ttdp.tt`` imports only torch and the standard library from outside ttdp.
 3. The root's shared helpers (``ttdp._validate``, ``ttdp._io``) and the root itself (the version)
    may be imported from anywhere; they import nothing else from ttdp.
@@ -30,9 +31,9 @@ BELOW: dict[str, set[str]] = {
     "tt": set(),
     "optim": {"tt"},
     "dp": {"tt", "optim"},
-    "systems": {"tt", "optim", "dp"},
-    "viz": {"tt", "optim", "dp", "systems"},
-    "sim": {"tt", "optim", "dp", "systems", "viz"},
+    "viz": {"tt", "optim", "dp"},
+    "systems": {"tt", "optim", "dp", "viz"},
+    "sim": {"tt", "optim", "dp", "viz", "systems"},
     "runtime": {"tt", "optim", "dp"},
 }
 SHARED = {"ttdp", "ttdp._validate", "ttdp._io"}
@@ -232,6 +233,7 @@ def test_the_checks_catch_what_they_should():
     assert _is_private_module("ttdp._validate") == "ttdp"
     assert _is_private_module("ttdp.tt.kernels") is None
     assert "dp" not in BELOW["optim"] and "sim" not in BELOW["systems"]
+    assert "systems" not in BELOW["viz"]
     mods = _modules()
     assert "ttdp.tt.kernels" in mods and "ttdp.cli" in mods
     assert _targets("ttdp.tt", ("kernels", "TT")) == [("ttdp.tt.kernels", None), ("ttdp.tt", "TT")]

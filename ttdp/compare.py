@@ -16,9 +16,9 @@ from typing import Any
 
 import torch
 
-from .presets import PusherTrainPreset
-from .runs import evaluate_policy
-from .sim.rollout import RolloutResult
+from .systems.pusher_slider.presets import PusherTrainPreset
+from .systems.pusher_slider.protocol import evaluate_policy
+from .systems.pusher_slider.rollout import RolloutResult
 
 __all__ = [
     "COMPARISON_NOTES",

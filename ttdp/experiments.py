@@ -26,26 +26,30 @@ import torch
 
 from ._io import atomic_write_text
 from .compare import COMPARISON_NOTES, compare_policies, comparison_markdown, summaries
-from .episodes import (
+from .runs import RunInfo, load_policy, read_history, read_run, train
+from .sim import PAPER_DISTURBANCE, FeedbackPushBaseline, paper_initial_state, rollout
+from .systems.pusher_slider import with_load
+from .systems.pusher_slider.episode import (
     PolicyFn,
     episode_states,
     episode_summary,
     faces_around_disturbance,
     start_state,
 )
-from .presets import get_train_preset
-from .runs import RunInfo, load_policy, read_history, read_run, train
-from .sim import PAPER_DISTURBANCE, FeedbackPushBaseline, paper_initial_state, rollout
-from .sim.rollout import episode_steps
-from .systems.pusher_slider import with_load
+from .systems.pusher_slider.presets import get_train_preset
+from .systems.pusher_slider.rollout import episode_steps
 
 __all__ = [
+    "PAPER_TASKS",
     "PAPER_TABLE_I",
     "FIG2_STARTS",
     "ExperimentReport",
     "run_experiments",
     "bench_run",
 ]
+
+PAPER_TASKS = ("pusher",)
+"""The tasks whose paper results this module reproduces."""
 
 PAPER_TABLE_I = {
     "reaching": (-0.83, 1.07, -0.06),

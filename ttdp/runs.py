@@ -1,15 +1,17 @@
-"""Training runs on disk: a run directory holds the preset, checkpoints, solution and history.
+"""Training runs on disk, for any registered task: a run directory holds the task and preset,
+checkpoints, solution and history.
 
 Layout of ``RUN_DIR``:
 
-- ``run.json``: system, preset name, solver configuration, model parameters, grid sizes;
+- ``run.json``: task (``system``), preset name, solver configuration, model parameters, grid
+  sizes (format ``ttdp.run`` version 1);
 - ``checkpoint.pt``: the solver state after the last finished iteration (atomic writes);
 - ``solution.pt``: the final solution (written when training ends);
 - ``history.json``: per-iteration records and the periodic closed-loop evaluations.
 
-:func:`train` runs (or resumes) a run, :func:`load_policy` gives its feedback law.
+:func:`train` runs (or resumes) a run; reading a run directory (:func:`read_run`,
+:func:`load_policy`, :func:`evaluate_run`) is :mod:`ttdp.run_dir`, re-exported here.
 """
-
 from __future__ import annotations
 
 import json
@@ -18,20 +20,35 @@ import os
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import torch
-
-from . import __version__
 from ._io import atomic_write_text, first_line, remove_stale_temp_files
-from ._run_history import EvaluationRecord, parse_history
+from ._run_history import EvaluationRecord
 from ._run_history import HistoryFile as _History
-from .dp import IterationRecord, Policy, Solution, SolverConfig, solve
+from .dp import IterationRecord, Solution, solve
 from .dp.checkpoint import Checkpoint, CheckpointError, check_compatible, load_checkpoint
-from .presets import PusherTrainPreset, get_train_preset
-from .sim import initial_states, rollout
+from .run_dir import (
+    CHECKPOINT_FILE,
+    EVAL_EPISODES,
+    HISTORY_FILE,
+    RUN_FILE,
+    SOLUTION_FILE,
+    RunError,
+    RunInfo,
+    RunWarning,
+    check_solution,
+    evaluate_run,
+    load_policy,
+    load_solution,
+    policy_from_solution,
+    read_history,
+    read_run,
+    run_json,
+)
+from .systems import Task, get_task
+from .systems.rollout import evaluate_task
+from .systems.task import preset_field
 
 __all__ = [
     "RunError",
@@ -40,238 +57,35 @@ __all__ = [
     "EvaluationRecord",
     "train",
     "read_run",
+    "check_solution",
     "load_solution",
     "load_policy",
-    "evaluate_policy",
+    "evaluate_run",
     "read_history",
+    "format_eta",
+    "RUN_FILE",
+    "CHECKPOINT_FILE",
+    "SOLUTION_FILE",
+    "HISTORY_FILE",
 ]
 
-RUN_FILE = "run.json"
-CHECKPOINT_FILE = "checkpoint.pt"
-SOLUTION_FILE = "solution.pt"
-HISTORY_FILE = "history.json"
-SIMULATORS = ("model", "mujoco")
-"""Simulators of :func:`evaluate_policy`: the quasi-static model, or MuJoCo (``mujoco`` extra)."""
-SYSTEMS = ("pusher",)
 
-
-class RunError(ValueError):
-    """A run directory is missing, incomplete, corrupt, or belongs to another preset."""
-
-
-class RunWarning(UserWarning):
-    """A run file was damaged and set aside; training went on from what could be recovered."""
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    """What ``run.json`` records.
-
-    Attributes:
-        path: the run directory.
-        system: ``"pusher"``.
-        preset: the preset, with the run's solver overrides (device, dtype, iterations) applied.
-        fingerprint: the problem fingerprint recorded at training time (``None`` in run files
-            written before it was recorded).
-    """
-
-    path: Path
-    system: str
-    preset: PusherTrainPreset
-    fingerprint: str | None = None
-
-
-def _overrides_dict(preset: PusherTrainPreset, base: PusherTrainPreset) -> dict[str, Any]:
-    mine, ref = preset.solver.to_dict(), base.solver.to_dict()
-    return {k: v for k, v in mine.items() if ref.get(k) != v}
-
-
-def _run_json(system: str, preset: PusherTrainPreset) -> dict[str, Any]:
-    base = get_train_preset(preset.name)
-    return {
-        "format": "ttdp.run",
-        "version": 1,
-        "ttdp_version": __version__,
-        "system": system,
-        "preset": preset.name,
-        "solver_overrides": _overrides_dict(preset, base),
-        "solver": preset.solver.to_dict(),
-        "params": preset.params.to_dict(),
-        "gamma": preset.gamma,
-        "state_grid": list(preset.grids.state.shape),
-        "action_grid": list(preset.grids.action.shape),
-        "eval_every": preset.eval_every,
-        "eval_episodes": preset.eval_episodes,
-        "fingerprint": preset.problem().fingerprint,
-    }
-
-
-def read_run(path: str | os.PathLike) -> RunInfo:
-    """Read ``run.json`` of a run directory.
-
-    Raises:
-        RunError: missing directory or file, unreadable JSON, unknown system or preset.
-    """
-    p = Path(path)
-    if not p.is_dir():
-        raise RunError(f"run directory '{p}' does not exist")
-    f = p / RUN_FILE
-    if not f.is_file():
-        raise RunError(f"'{p}' is not a ttdp run directory (no {RUN_FILE})")
-    try:
-        d = json.loads(f.read_text())
-        if not isinstance(d, dict):
-            raise ValueError(f"expected a JSON object, got {type(d).__name__}")
-        if d.get("format") != "ttdp.run":
-            raise ValueError("not a ttdp run file")
-        system, name = d["system"], d["preset"]
-        if system not in SYSTEMS:
-            raise ValueError(f"unknown system {system!r}")
-        preset = get_train_preset(name)
-        over = d.get("solver_overrides", {})
-        if not isinstance(over, dict):
-            raise ValueError(f"'solver_overrides' must be an object, got {type(over).__name__}")
-        if over:
-            merged = {**preset.solver.to_dict(), **over}
-            preset = replace(preset, solver=SolverConfig.from_dict(merged))
-        fp = d.get("fingerprint")
-        if fp is not None and not isinstance(fp, str):
-            raise ValueError(f"'fingerprint' must be a string, got {fp!r}")
-    except (ValueError, KeyError, TypeError, AttributeError, OSError) as e:
-        raise RunError(f"corrupt run file '{f}': {first_line(e) or type(e).__name__}") from None
-    return RunInfo(p, system, preset, fp)
-
-
-def _policy_from_solution(solution: Solution, preset: PusherTrainPreset) -> Policy:
-    # the problem's projection (onto the grid's extent) and its domain constraint: the policy
-    # never pushes the block out of the domain. Policy.act itself checks shape, finiteness and
-    # that the face is one of the grid's faces.
-    problem = preset.problem()
-    return Policy(solution, project=problem.project, admissible=problem.admissible)
-
-
-def evaluate_policy(
-    policy: Callable[[torch.Tensor], torch.Tensor],
-    preset: PusherTrainPreset,
-    *,
-    episodes: int,
-    which: str = "full",
-    seed: int | None = None,
-    params=None,
-    disturbance=None,
-    sim: str = "model",
-):
-    """Closed-loop rollouts from a seeded initial-state set (spec section 8).
-
-    Args:
-        policy: ``(N, 6) -> (N, 3)``.
-        preset: the training preset (model parameters and dt).
-        episodes: number of initial states (a prefix of the set of 1,000 when ``seed`` is None).
-        which: ``"central"`` or ``"full"``.
-        seed: generator seed; ``None`` uses the set's fixed seed.
-        params: model to evaluate on (default: the training model).
-        disturbance: optional :class:`~ttdp.sim.DisturbanceScenario`.
-        sim: ``"model"`` (the quasi-static model) or ``"mujoco"`` (:mod:`ttdp.sim.mujoco`, the
-            ``mujoco`` extra), the simulator of the episodes.
-
-    Returns:
-        :class:`~ttdp.sim.RolloutResult` (trajectories not recorded).
-    """
-    params = preset.params if params is None else params
-    x0 = initial_states(which, n=episodes, seed=seed, params=params)
-    if sim not in SIMULATORS:
-        raise ValueError(f"argument 'sim': expected one of {SIMULATORS}, got {sim!r}")
-    simulator = None
-    if sim == "mujoco":
-        from .sim.mujoco import MujocoSimulator
-
-        simulator = MujocoSimulator(params)
-    return rollout(policy, x0, params, record=False, disturbance=disturbance,
-                   discount=preset.gamma, simulator=simulator)
-
-
-def check_solution(solution: Solution, run: RunInfo, where: str | os.PathLike) -> None:
-    """Raise :class:`RunError` unless ``solution`` belongs to ``run``: the problem fingerprint
-    recorded in ``run.json`` and that of its preset, and the preset's solver configuration
-    (up to the fields a resume may change), must match the solution's."""
-    expected = run.preset.problem().fingerprint
-    if run.fingerprint is not None and run.fingerprint != expected:
-        raise RunError(
-            f"run '{run.path}': preset {run.preset.name!r} no longer describes the problem this "
-            f"run was trained on (fingerprint {run.fingerprint} in {RUN_FILE}, {expected} now)"
-        )
-    if solution.fingerprint != expected:
-        raise RunError(
-            f"'{where}' does not belong to run '{run.path}': it solves problem "
-            f"'{solution.problem.get('name')}' (fingerprint {solution.fingerprint}), the run's "
-            f"preset {run.preset.name!r} has fingerprint {expected}"
-        )
-    try:
-        run.preset.solver.check_resumable(solution.config.to_dict(), "solution")
-    except ValueError as e:
-        raise RunError(f"'{where}' does not belong to run '{run.path}': {first_line(e)}") from None
-
-
-def load_solution(run: RunInfo) -> Solution:
-    """The run's final solution, or its latest checkpoint if training has not finished.
-
-    Raises:
-        RunError: neither file exists, the file is corrupt, or it belongs to another run
-            (problem fingerprint or solver configuration differ from ``run.json``'s).
-    """
-    for name in (SOLUTION_FILE, CHECKPOINT_FILE):
-        f = run.path / name
-        if f.is_file():
-            try:
-                sol = Solution.load(f)
-            except (CheckpointError, ValueError) as e:
-                raise RunError(f"corrupt file '{f}': {first_line(e)}") from None
-            check_solution(sol, run, f)
-            return sol
-    raise RunError(f"run '{run.path}' has no {SOLUTION_FILE} or {CHECKPOINT_FILE}; train it first")
-
-
-def load_policy(path: str | os.PathLike) -> tuple[Policy, RunInfo]:
-    """The feedback law of a run directory and the run's info."""
-    run = read_run(path)
-    return _policy_from_solution(load_solution(run), run.preset), run
-
-
-def read_history(run: RunInfo) -> dict[str, list[dict]]:
-    """``history.json`` as ``{"iterations": [...], "evaluations": [...]}`` (empty if absent).
-
-    Every iteration record parses as an :class:`~ttdp.dp.IterationRecord` and every evaluation
-    record holds the numeric fields of :class:`EvaluationRecord`.
-
-    Raises:
-        RunError: unreadable JSON, missing lists, or a record with missing or non-numeric
-            entries.
-    """
-    f = run.path / HISTORY_FILE
-    if not f.is_file():
-        return {"iterations": [], "evaluations": []}
-    try:
-        return parse_history(f.read_text())
-    except (ValueError, KeyError, TypeError, AttributeError, OSError) as e:
-        raise RunError(f"corrupt history '{f}': {first_line(e) or type(e).__name__}") from None
-
-
-def _evaluate(sol: Solution, iteration: int, preset: PusherTrainPreset) -> EvaluationRecord:
+def _evaluate(sol: Solution, iteration: int, task: Task, preset: Any) -> EvaluationRecord:
     t0 = time.perf_counter()
-    res = evaluate_policy(_policy_from_solution(sol, preset), preset,
-                          episodes=preset.eval_episodes)
-    m = res.metrics
-    return EvaluationRecord(iteration, m.n, m.success_rate, m.strict_success_rate,
-                            m.left_domain_rate, time.perf_counter() - t0)
+    ev = evaluate_task(task, policy_from_solution(sol, task, preset), preset,
+                       episodes=preset_field(preset, "eval_episodes", EVAL_EPISODES))
+    return EvaluationRecord(iteration, ev.episodes, ev.success_rate, ev.strict_success_rate,
+                            ev.left_domain_rate, time.perf_counter() - t0)
 
 
-def _resume_state(p: Path, preset: PusherTrainPreset, problem) -> tuple[Checkpoint, _History]:
+def _resume_state(p: Path, task: Task, name: str, preset: Any,
+                  problem) -> tuple[Checkpoint, _History]:
     """Checks a run can be resumed (nothing is written) and recovers its history."""
     old = read_run(p)
-    if old.preset.name != preset.name:
-        raise RunError(
-            f"run '{p}' was trained with preset {old.preset.name!r}, not {preset.name!r}"
-        )
+    if old.system != task.name:
+        raise RunError(f"run '{p}' was trained on task {old.system!r}, not {task.name!r}")
+    if old.preset_name != name:
+        raise RunError(f"run '{p}' was trained with preset {old.preset_name!r}, not {name!r}")
     ckpt = p / CHECKPOINT_FILE
     if not ckpt.is_file():
         raise RunError(f"run '{p}' has no {CHECKPOINT_FILE} to resume from")
@@ -307,9 +121,10 @@ def _resume_state(p: Path, preset: PusherTrainPreset, problem) -> tuple[Checkpoi
 
 def train(
     path: str | os.PathLike,
-    preset: PusherTrainPreset,
+    preset: Any,
     *,
     system: str = "pusher",
+    preset_name: str | None = None,
     resume: bool = False,
     force: bool = False,
     on_iteration: Callable[[IterationRecord, int], None] | None = None,
@@ -319,8 +134,9 @@ def train(
 
     Args:
         path: run directory (created if needed).
-        preset: training preset (with any solver overrides).
-        system: ``"pusher"``.
+        preset: the task's preset (with any solver overrides).
+        system: the registered task, e.g. ``"pusher"`` or ``"pendulum"``.
+        preset_name: the preset's name in the task's registry (default: ``preset.name``).
         resume: continue from ``checkpoint.pt``; the directory must hold a run of the same preset.
         force: start afresh even if the directory holds a run (its files are replaced).
         on_iteration: called with each :class:`~ttdp.dp.IterationRecord` and the iteration cap.
@@ -339,16 +155,22 @@ def train(
             checkpoint, a corrupt one, or one of another preset or configuration.
         ValueError: ``path`` is empty.
     """
-    if system not in SYSTEMS:
-        raise RunError(f"argument 'system': expected one of {SYSTEMS}, got {system!r}")
+    try:
+        task = get_task(system)
+    except ValueError as e:
+        raise RunError(first_line(e)) from None
+    key = preset_name if preset_name is not None else getattr(preset, "name", None)
+    if key not in task.presets:
+        raise RunError(f"argument 'preset_name': task {task.name!r} has presets "
+                       f"{sorted(task.presets)}, got {key!r}")
     if not os.fspath(path).strip():
         raise ValueError("argument 'path': expected a run directory, got an empty path")
     p = Path(path)
     ckpt = p / CHECKPOINT_FILE
-    problem = preset.problem()
+    problem = task.make_problem(preset)
     ck = None
     if resume:
-        ck, history = _resume_state(p, preset, problem)
+        ck, history = _resume_state(p, task, key, preset, problem)
     else:
         if not force and ((p / RUN_FILE).exists() or ckpt.exists()):
             raise RunError(f"'{p}' already holds a run; use --resume, --force or another --out")
@@ -359,10 +181,11 @@ def train(
     # Temp files of writes that a kill interrupted (the targets themselves are intact).
     remove_stale_temp_files(p)
     # Written only once the run is known to be startable or resumable.
-    atomic_write_text(json.dumps(_run_json(system, preset), indent=1), p / RUN_FILE)
+    atomic_write_text(json.dumps(run_json(task, key, preset), indent=1), p / RUN_FILE)
+    every = preset_field(preset, "eval_every", 0)
 
     def evaluation_due(k: int) -> bool:
-        return preset.eval_every > 0 and k > 0 and k % preset.eval_every == 0
+        return every > 0 and k > 0 and k % every == 0
 
     def record(ev: EvaluationRecord) -> None:
         history.evaluations = [e for e in history.evaluations if e["iteration"] != ev.iteration]
@@ -377,7 +200,7 @@ def train(
         # A kill during (or right after) the evaluation of the checkpointed iterate lost its
         # record: the solver writes the checkpoint before calling back. Redo it from the same
         # iterate (the evaluation is deterministic) before going on.
-        record(_evaluate(Solution.from_checkpoint(ck, preset.solver), ck.iteration, preset))
+        record(_evaluate(Solution.from_checkpoint(ck, preset.solver), ck.iteration, task, preset))
         history.write(p / HISTORY_FILE)
 
     def callback(rec: IterationRecord) -> bool:
@@ -386,7 +209,7 @@ def train(
         if on_iteration is not None:
             on_iteration(rec, preset.solver.max_iterations)
         if evaluation_due(rec.iteration):
-            record(_evaluate(Solution.load(ckpt), rec.iteration, preset))
+            record(_evaluate(Solution.load(ckpt), rec.iteration, task, preset))
         history.write(p / HISTORY_FILE)
         return False
 

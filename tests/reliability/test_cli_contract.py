@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ttdp.cli import MAX_SECONDS, main
-from ttdp.sim.rollout import MAX_EPISODE_SECONDS
+from ttdp.systems.pusher_slider.rollout import MAX_EPISODE_SECONDS
 
 
 def _run(argv: list[str], capsys) -> tuple[int, str, str]:
@@ -91,7 +91,7 @@ BAD_ARGS = [
     ["evaluate", "x", "--seed", "-1"],
     ["evaluate", "x", "--seed", str(2**64)],
     ["evaluate", ""],
-    ["simulate", "x", "--init", "0.1", "0.2"],
+    ["simulate", "x", "--init", "0.1", "nan", "0.2"],  # --init takes any task's state
     ["simulate", "x", "--init", "0.1", "nan", "0"],
     ["simulate", "x", "--init", "0.1", "0.1", "inf"],
     *[["simulate", "x", "--init", "0.1", "0.1", "0", "--seconds", v]

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from ttdp.dp import Solution
 from ttdp.dp.checkpoint import CheckpointError
 from ttdp.runs import load_policy
-from ttdp.sim.rollout import MAX_EPISODE_SECONDS, episode_steps
 from ttdp.systems.pusher_slider import PAPER
+from ttdp.systems.pusher_slider.rollout import MAX_EPISODE_SECONDS, episode_steps
 from ttdp.tt import Axis
 from ttdp.tt import io as ttio
 

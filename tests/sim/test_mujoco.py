@@ -178,8 +178,8 @@ def test_mujoco_step_is_a_picklable_transition_and_builds_a_problem():
     import pickle
 
     from ttdp.dp.executors import DistributedStep
-    from ttdp.presets import get_train_preset
     from ttdp.sim.mujoco_step import MujocoStep, make_mujoco_problem
+    from ttdp.systems.pusher_slider.presets import get_train_preset
 
     x = _x([0.0, 0.0, 0.0, PAPER.x_touch, 0.0, 0.0], [0.1, 0.1, 1.0, -0.08, 0.01, 3.0])
     u = _x([0.05, 0.0, 0.0], [0.02, 0.0, 3.0])

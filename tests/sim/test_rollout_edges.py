@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from ttdp.sim import DisturbanceScenario, rollout
-from ttdp.sim.rollout import MAX_EPISODE_SECONDS, episode_steps
 from ttdp.systems.pusher_slider import PAPER
+from ttdp.systems.pusher_slider.rollout import MAX_EPISODE_SECONDS, episode_steps
 
 DT = PAPER.dt
 

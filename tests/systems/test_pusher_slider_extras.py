@@ -24,7 +24,6 @@ from ttdp.systems.pusher_slider import (
     centre_of_pressure,
     derivatives,
     disturb,
-    get_grids,
     get_params,
     limit_surface_c,
     mode,
@@ -264,9 +263,6 @@ def test_grids():
     h = xq[1:] - xq[:-1]
     assert float(h.min()) == pytest.approx(float(h[31])) and float(h.max()) > 8 * float(h.min())
     assert float((xq.abs() - 0.5).abs().min()) > 0.0036
-    assert get_grids("tiny") is TINY_GRID
-    with pytest.raises(ValueError, match="name"):
-        get_grids("huge")
     assert get_params("authors_code") is AUTHORS_CODE
 
 

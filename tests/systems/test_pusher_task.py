@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from ttdp.dp import Problem
-from ttdp.presets import TRAIN_PRESETS, get_train_preset
 from ttdp.systems import pusher_slider as ps
+from ttdp.systems.pusher_slider.presets import TRAIN_PRESETS, get_train_preset
 from ttdp.systems.pusher_slider.reward import boundary_penalty
 from ttdp.systems.pusher_slider.task import make_problem
 

@@ -9,7 +9,7 @@ from .checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from .config import RESUME_FREE_FIELDS, SOLVER_PRESETS, ConfigMismatch, SolverConfig
+from .config import RESUME_FREE_FIELDS, ConfigMismatch, SolverConfig
 from .dense import (
     DenseConfig,
     DensePolicy,
@@ -40,7 +40,6 @@ __all__ = [
     "NonFiniteError",
     "RewardScaling",
     "SolverConfig",
-    "SOLVER_PRESETS",
     "RESUME_FREE_FIELDS",
     "ConfigMismatch",
     "solve",

@@ -13,7 +13,7 @@ from .._validate import check_int, check_positive, check_probability
 from ..optim import TTGOConfig
 from .problem import RewardScaling
 
-__all__ = ["SolverConfig", "SOLVER_PRESETS", "ConfigMismatch", "RESUME_FREE_FIELDS"]
+__all__ = ["SolverConfig", "ConfigMismatch", "RESUME_FREE_FIELDS"]
 
 # Fields a resumed run may change: they only decide when to stop or where to compute.
 RESUME_FREE_FIELDS = frozenset({"max_iterations", "delta_max", "device", "max_batch"})
@@ -188,15 +188,3 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, (str, int, float, bool)) or x is None:
         return x
     return repr(x)
-
-
-SOLVER_PRESETS: dict[str, SolverConfig] = {
-    # Small problems in tests: tight tolerances, few iterations.
-    "tiny": SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=32, max_rank_a=32, n_v=4,
-                         delta_max=1e-4, max_iterations=50),
-    "default": SolverConfig(),
-    # The paper's settings: eps 1e-3, ranks up to 100, one value update, reward times dt.
-    "paper": SolverConfig(eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, n_v=1,
-                          alpha=1.0, delta_max=1e-4, max_iterations=100,
-                          reward_scaling=RewardScaling.DT, max_batch=10**5),
-}

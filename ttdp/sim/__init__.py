@@ -2,15 +2,14 @@
 baseline policy and the Gymnasium env (registered as ``ttdp/PusherSlider-v0`` on import when
 gymnasium is installed)."""
 
-from .baselines import CentrePushBaseline, FeedbackPushBaseline
-from .initial_states import (
+from ..systems.pusher_slider.initial_states import (
     INITIAL_SET_SEEDS,
     SET_SIZE,
     initial_states,
     paper_initial_state,
     sample_initial_states,
 )
-from .metrics import (
+from ..systems.pusher_slider.metrics import (
     AUTHORS_SUCCESS,
     PRIMARY,
     STRICT,
@@ -22,7 +21,7 @@ from .metrics import (
     in_tolerance,
     summarize,
 )
-from .rollout import (
+from ..systems.pusher_slider.rollout import (
     PAPER_DISTURBANCE,
     DisturbanceScenario,
     Policy,
@@ -30,6 +29,7 @@ from .rollout import (
     episode_steps,
     rollout,
 )
+from .baselines import CentrePushBaseline, FeedbackPushBaseline
 
 __all__ = [
     "AUTHORS_SUCCESS",

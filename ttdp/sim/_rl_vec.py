@@ -19,11 +19,11 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from .._validate import check_int
 from ..systems.pusher_slider.dynamics import step
+from ..systems.pusher_slider.initial_states import sample_initial_states
+from ..systems.pusher_slider.metrics import PRIMARY, in_domain, in_tolerance
 from ..systems.pusher_slider.params import PusherSliderParams
 from ..systems.pusher_slider.reward import reward
 from ._rl_gym import action_space, observation_space
-from .initial_states import sample_initial_states
-from .metrics import PRIMARY, in_domain, in_tolerance
 from .rl import ActionCodec, GridActions, OnExit, observe
 
 __all__ = ["TorchVecEnv"]

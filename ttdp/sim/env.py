@@ -15,11 +15,11 @@ import torch
 from gymnasium import spaces
 
 from ..systems.pusher_slider.dynamics import check_states, step_with_mode
+from ..systems.pusher_slider.initial_states import InitialSet, sample_initial_states
+from ..systems.pusher_slider.metrics import PRIMARY, SuccessCriterion, in_domain, in_tolerance
 from ..systems.pusher_slider.params import PAPER, PusherSliderParams, get_params
 from ..systems.pusher_slider.reward import reward
-from .initial_states import InitialSet, sample_initial_states
-from .metrics import PRIMARY, SuccessCriterion, in_domain, in_tolerance
-from .rollout import episode_steps
+from ..systems.pusher_slider.rollout import episode_steps
 
 __all__ = ["ENV_ID", "PusherSliderEnv", "register_envs"]
 

@@ -333,7 +333,7 @@ def rollout_mujoco(
     Returns:
         :class:`~ttdp.sim.RolloutResult`.
     """
-    from .rollout import rollout
+    from ..systems.pusher_slider.rollout import rollout
 
     return rollout(policy, init_states, params, simulator=MujocoSimulator(params, config), **kwargs)
 

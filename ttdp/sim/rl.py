@@ -32,8 +32,8 @@ import torch
 from ..systems.pusher_slider.dynamics import check_states
 from ..systems.pusher_slider.grids import FACES, QUICK_GRID
 from ..systems.pusher_slider.params import PAPER, PusherSliderParams
+from ..systems.pusher_slider.rollout import Policy
 from ..tt.grid import Grid
-from .rollout import Policy
 
 __all__ = [
     "OBS_DIM",

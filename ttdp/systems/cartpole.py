@@ -31,8 +31,11 @@ from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .angles import wrap_angle
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "CartPoleParams",
     "CartPolePreset",
     "PRESETS",
@@ -153,6 +156,8 @@ class CartPolePreset:
         n_force: force nodes. gamma: discount. horizon: rollout length [s].
         state_order: TT order of ``(x, x_dot, theta, theta_dot)``.
         solver: :class:`ttdp.dp.SolverConfig`.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: CartPoleParams = CartPoleParams()
@@ -165,6 +170,8 @@ class CartPolePreset:
     horizon: float = 8.0
     state_order: tuple[int, ...] = (0, 1, 2, 3)
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, CartPolePreset] = {
@@ -216,3 +223,9 @@ def make_problem(preset: str | CartPolePreset = "default", **overrides: object) 
         params=p,
         state_order=pr.state_order,
     )
+
+
+TASK = register(grid_task(
+    "cartpole", PRESETS, make_problem, success, seed=20251,
+    description="cart-pole swing-up (4-D state, 1 force)",
+))

@@ -23,8 +23,11 @@ from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "HybridToyParams",
     "HybridToyPreset",
     "PRESETS",
@@ -96,6 +99,8 @@ class HybridToyPreset:
     Attributes:
         params: physics and reward. n_pos: points per position axis. n_speed: speed nodes.
         gamma: discount. horizon: rollout length [s]. solver: :class:`ttdp.dp.SolverConfig`.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: HybridToyParams = HybridToyParams()
@@ -104,6 +109,8 @@ class HybridToyPreset:
     gamma: float = 0.95
     horizon: float = 6.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, HybridToyPreset] = {
@@ -148,3 +155,9 @@ def make_problem(preset: str | HybridToyPreset = "default", **overrides: object)
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "hybrid_toy", PRESETS, make_problem, success, seed=20253,
+    description="hybrid toy: a continuous move with a discrete mode (2-D state)",
+))

@@ -27,8 +27,11 @@ from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .angles import wrap_angle
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "PendulumParams",
     "PendulumPreset",
     "PRESETS",
@@ -131,6 +134,8 @@ class PendulumPreset:
         params: physics and reward. n_theta, n_omega, n_torque: grid points per axis.
         gamma: discount. horizon: rollout length for the success test [s].
         solver: :class:`ttdp.dp.SolverConfig` tuned for this size.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: PendulumParams = PendulumParams()
@@ -140,6 +145,8 @@ class PendulumPreset:
     gamma: float = 0.98
     horizon: float = 10.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, PendulumPreset] = {
@@ -217,3 +224,9 @@ def make_problem(preset: str | PendulumPreset = "default", **overrides: object) 
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "pendulum", PRESETS, make_problem, success, seed=20250,
+    description="torque-limited pendulum swing-up (2-D state, 1 torque)",
+))

@@ -24,8 +24,11 @@ from ..dp.config import SolverConfig
 from ..dp.problem import Problem
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "PointMassParams",
     "PointMassPreset",
     "PRESETS",
@@ -114,6 +117,8 @@ class PointMassPreset:
         params: physics and reward. n_pos: grid points per position axis. n_vel: points per
         velocity axis. gamma: discount. horizon: rollout length for success [s].
         solver: :class:`ttdp.dp.SolverConfig`.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: PointMassParams = PointMassParams()
@@ -122,6 +127,8 @@ class PointMassPreset:
     gamma: float = 0.95
     horizon: float = 8.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, PointMassPreset] = {
@@ -170,3 +177,10 @@ def make_problem(preset: str | PointMassPreset = "default", **overrides: object)
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "point_mass", PRESETS, make_problem, success, seed=20252,
+    description="point mass reaching a target around an obstacle (2-D state, 2-D velocity)",
+    keep=lambda x, pr: obstacle_depth(x, pr.params) == 0,
+))

@@ -17,10 +17,12 @@ from .draw import (
     save_figure,
     setup_axes,
 )
+from .states import plot_states
 from .success_map import OUTCOME_COLOURS, binned_rate, edge_distance, plot_success_maps
 from .trajectories import episodes_from_tensor, plot_rollout, plot_trajectories
 
 __all__ = [
+    "plot_states",
     "OUTCOME_COLOURS",
     "animate_episode",
     "atomic_output",

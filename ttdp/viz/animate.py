@@ -9,8 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from ..systems.pusher_slider.params import PusherSliderParams
-from .draw import atomic_output, draw_block, draw_pusher, draw_target, new_figure, setup_axes
+from .draw import (
+    SceneParams,
+    atomic_output,
+    draw_block,
+    draw_pusher,
+    draw_target,
+    new_figure,
+    setup_axes,
+)
 from .trajectories import as_numpy
 
 __all__ = ["animate_episode", "ffmpeg_available"]
@@ -25,7 +32,7 @@ def ffmpeg_available() -> bool:
 
 def animate_episode(
     states: Any,
-    params: PusherSliderParams,
+    params: SceneParams,
     path: str | os.PathLike,
     *,
     every: int | None = None,

@@ -11,14 +11,13 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from ..systems.pusher_slider.params import PusherSliderParams
-
 __all__ = [
+    "SceneParams",
     "block_outline",
     "pusher_position",
     "draw_block",
@@ -33,6 +32,22 @@ __all__ = [
 ]
 
 FACE_COLOUR = "black"
+
+
+class SceneParams(Protocol):
+    """The geometry a pushing scene is drawn from (e.g. a ``SceneParams``); ``viz``
+    reads these attributes only, so it needs no import of the system that defines them.
+
+    Attributes:
+        half_side: block half side [m]. x_touch: pusher x when touching [m] (face frame).
+        s_x_bounds, s_y_bounds: block domain [m]. dt: time step [s].
+    """
+
+    half_side: float
+    x_touch: float
+    s_x_bounds: tuple[float, float]
+    s_y_bounds: tuple[float, float]
+    dt: float
 
 
 def _state_np(state: Any) -> np.ndarray:
@@ -54,7 +69,7 @@ def _rot(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def block_outline(state: Any, params: PusherSliderParams) -> np.ndarray:
+def block_outline(state: Any, params: SceneParams) -> np.ndarray:
     """Closed outline of the block, ``(5, 2)`` world points [m] (corners CCW from (-a, -a))."""
     x = _state_np(state)
     a = params.half_side
@@ -62,7 +77,7 @@ def block_outline(state: Any, params: PusherSliderParams) -> np.ndarray:
     return corners @ _rot(x[2]).T + x[:2]
 
 
-def pusher_position(state: Any, params: PusherSliderParams) -> np.ndarray:
+def pusher_position(state: Any, params: SceneParams) -> np.ndarray:
     """World position of the pusher centre, ``(2,)`` [m]."""
     x = _state_np(state)
     k = int(round(x[5]))
@@ -72,7 +87,7 @@ def pusher_position(state: Any, params: PusherSliderParams) -> np.ndarray:
 def draw_block(
     ax: Any,
     state: Any,
-    params: PusherSliderParams,
+    params: SceneParams,
     *,
     color: str | tuple = "tab:blue",
     alpha: float = 1.0,
@@ -109,7 +124,7 @@ def draw_block(
 def draw_pusher(
     ax: Any,
     state: Any,
-    params: PusherSliderParams,
+    params: SceneParams,
     *,
     color: str | tuple = "tab:red",
     alpha: float = 1.0,
@@ -133,7 +148,7 @@ def draw_pusher(
     )
 
 
-def draw_target(ax: Any, params: PusherSliderParams, *, color: str = "0.35") -> list:
+def draw_target(ax: Any, params: SceneParams, *, color: str = "0.35") -> list:
     """Draw the goal pose ``(0, 0, 0)`` as a dashed block outline with a cross at the centre."""
     goal = np.array([0.0, 0.0, 0.0, params.x_touch, 0.0, 0.0])
     pts = block_outline(goal, params)
@@ -143,7 +158,7 @@ def draw_target(ax: Any, params: PusherSliderParams, *, color: str = "0.35") -> 
     return arts
 
 
-def draw_scene(ax: Any, state: Any, params: PusherSliderParams, *, color: str = "tab:blue") -> list:
+def draw_scene(ax: Any, state: Any, params: SceneParams, *, color: str = "tab:blue") -> list:
     """Target, block and pusher of one state."""
     return (
         draw_target(ax, params)
@@ -153,7 +168,7 @@ def draw_scene(ax: Any, state: Any, params: PusherSliderParams, *, color: str = 
 
 
 def setup_axes(
-    ax: Any, params: PusherSliderParams, *, margin: float = 0.08, title: str | None = None
+    ax: Any, params: SceneParams, *, margin: float = 0.08, title: str | None = None
 ) -> None:
     """Equal-aspect axes over the block domain (plus a margin) with the domain box drawn."""
     (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
@@ -208,7 +223,7 @@ def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
     return atomic_output(path, lambda tmp: fig.savefig(tmp, **opts))
 
 
-def render_rgb(state: Any, params: PusherSliderParams, *, size: int = 400) -> np.ndarray:
+def render_rgb(state: Any, params: SceneParams, *, size: int = 400) -> np.ndarray:
     """An ``(size, size, 3)`` uint8 picture of one state (for ``env.render()``)."""
     fig, ax = new_figure((4.0, 4.0), dpi=size // 4)
     setup_axes(ax, params)

@@ -15,8 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..systems.pusher_slider.params import PusherSliderParams
-from .draw import draw_target, save_figure, setup_axes
+from .draw import SceneParams, draw_target, save_figure, setup_axes
 
 __all__ = ["OUTCOME_COLOURS", "edge_distance", "binned_rate", "plot_success_maps"]
 
@@ -34,7 +33,7 @@ def _np(x: Any, name: str, ndim: int) -> np.ndarray:
     return a
 
 
-def edge_distance(states: Any, params: PusherSliderParams) -> np.ndarray:
+def edge_distance(states: Any, params: SceneParams) -> np.ndarray:
     """``(N,)`` distance [m] from each block centre of ``states (N, >=2)`` to the nearest edge
     of the block domain (negative outside)."""
     x = _np(states, "states", 2)
@@ -85,7 +84,7 @@ def _bar_panel(ax: Any, values: np.ndarray, success: np.ndarray, edges: np.ndarr
 
 def plot_success_maps(
     rows: Sequence[tuple[str, Any, Any, Any]],
-    params: PusherSliderParams,
+    params: SceneParams,
     *,
     bins: int = 8,
     title: str | None = None,

@@ -14,8 +14,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..systems.pusher_slider.params import PusherSliderParams
-from .draw import draw_block, draw_pusher, draw_target, new_figure, save_figure, setup_axes
+from .draw import (
+    SceneParams,
+    draw_block,
+    draw_pusher,
+    draw_target,
+    new_figure,
+    save_figure,
+    setup_axes,
+)
 
 __all__ = ["as_numpy", "episodes_from_tensor", "plot_trajectories", "plot_rollout"]
 
@@ -45,7 +52,7 @@ def episodes_from_tensor(states: Any, lengths: Sequence[int] | None = None) -> l
 
 def plot_trajectories(
     episodes: Sequence[Any] | Any,
-    params: PusherSliderParams,
+    params: SceneParams,
     *,
     every: int = 20,
     show_pusher: bool = True,
@@ -162,10 +169,10 @@ def plot_trajectories(
 
 
 def plot_rollout(
-    result: Any, params: PusherSliderParams, *, max_episodes: int = 10, **kwargs: Any
+    result: Any, params: SceneParams, *, max_episodes: int = 10, **kwargs: Any
 ) -> Any:
     """Plot the first ``max_episodes`` episodes of a recorded
-    :class:`~ttdp.sim.rollout.RolloutResult`, each cut at its domain exit."""
+    :class:`~ttdp.systems.pusher_slider.rollout.RolloutResult`, each cut at its domain exit."""
     if result.states is None:
         raise ValueError("argument 'result': the rollout was run with record=False")
     n = min(int(max_episodes), result.states.shape[1])

@@ -29,13 +29,11 @@ from .dynamics import (
 from .grids import (
     ACTION_NAMES,
     FACES,
-    GRID_PRESETS,
     PAPER_GRID,
     QUICK_GRID,
     STATE_NAMES,
     TINY_GRID,
     PusherSliderGrids,
-    get_grids,
     make_grids,
 )
 from .params import (
@@ -52,14 +50,16 @@ from .params import (
     uniform_c,
     with_load,
 )
+from .protocol import TASK, evaluate_policy
 from .reward import is_switch, reward
 
 __all__ = [
+    "TASK",
+    "evaluate_policy",
     "ACTION_NAMES",
     "AUTHORS_CODE",
     "Derivatives",
     "FACES",
-    "GRID_PRESETS",
     "Mode",
     "PAPER",
     "PAPER_GRID",
@@ -79,7 +79,6 @@ __all__ = [
     "derivatives",
     "disturb",
     "face_rotation",
-    "get_grids",
     "get_params",
     "is_switch",
     "limit_surface_c",

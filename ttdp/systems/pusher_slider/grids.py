@@ -23,8 +23,6 @@ __all__ = [
     "PAPER_GRID",
     "QUICK_GRID",
     "TINY_GRID",
-    "GRID_PRESETS",
-    "get_grids",
 ]
 
 STATE_NAMES = ("s_x", "s_y", "s_theta", "p_x", "p_y", "face")
@@ -166,17 +164,3 @@ fastest approach)."""
 
 TINY_GRID = make_grids("tiny", n_block=11, n_theta=12, n_px=4, n_py=5, n_vn=5, n_vt=5)
 """For smoke tests under a minute (coarse: 10 cm, 30 deg)."""
-
-GRID_PRESETS: dict[str, PusherSliderGrids] = {
-    g.name: g for g in (PAPER_GRID, QUICK_GRID, TINY_GRID)
-}
-
-
-def get_grids(name: str) -> PusherSliderGrids:
-    """Named grid preset: ``"paper"``, ``"quick"`` or ``"tiny"``."""
-    try:
-        return GRID_PRESETS[name]
-    except KeyError:
-        raise ValueError(
-            f"argument 'name': expected one of {sorted(GRID_PRESETS)}, got {name!r}"
-        ) from None

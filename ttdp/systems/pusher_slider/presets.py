@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .dp.config import SolverConfig
-from .dp.problem import Problem, RewardScaling
-from .optim import TTGOConfig
-from .systems.pusher_slider.grids import PAPER_GRID, QUICK_GRID, TINY_GRID, PusherSliderGrids
-from .systems.pusher_slider.params import PAPER, PusherSliderParams
-from .systems.pusher_slider.task import DISCOUNT, make_problem
+from ...dp.config import SolverConfig
+from ...dp.problem import Problem, RewardScaling
+from ...optim import TTGOConfig
+from .grids import PAPER_GRID, QUICK_GRID, TINY_GRID, PusherSliderGrids
+from .params import PAPER, PusherSliderParams
+from .task import DISCOUNT, make_problem
 
 __all__ = ["PusherTrainPreset", "TRAIN_PRESETS", "get_train_preset"]
 

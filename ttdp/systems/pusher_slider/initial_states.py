@@ -10,8 +10,8 @@ from typing import Literal
 
 import torch
 
-from .._validate import check_int
-from ..systems.pusher_slider.params import PAPER, PusherSliderParams
+from ..._validate import check_int
+from .params import PAPER, PusherSliderParams
 
 __all__ = [
     "InitialSet",

@@ -12,11 +12,12 @@ from typing import Any
 
 import torch
 
+from ..angles import wrap_angle
+from ..task import InitError
+from .initial_states import paper_initial_state
+from .params import PusherSliderParams, with_load
 from .presets import PusherTrainPreset
-from .sim import PAPER_DISTURBANCE, paper_initial_state, rollout
-from .sim.rollout import RolloutResult, episode_steps
-from .systems.angles import wrap_angle
-from .systems.pusher_slider import with_load
+from .rollout import PAPER_DISTURBANCE, RolloutResult, Simulator, episode_steps, rollout
 
 __all__ = [
     "PolicyFn",
@@ -24,10 +25,14 @@ __all__ = [
     "episode_summary",
     "episode_states",
     "faces_around_disturbance",
+    "check_start",
     "simulate_episode",
+    "draw_episode",
+    "summary_line",
 ]
 
 PolicyFn = Callable[[torch.Tensor], torch.Tensor]
+DrawFn = Callable[..., dict[str, Any]]
 
 
 def start_state(pose: tuple[float, float, float], params) -> torch.Tensor:
@@ -77,6 +82,19 @@ def faces_around_disturbance(res: RolloutResult, i: int = 0) -> dict[str, Any]:
     return {"face_before": before, "face_after": after, "changed_face": after != before}
 
 
+def check_start(init: tuple[float, ...], params: PusherSliderParams) -> None:
+    """Raise :class:`~ttdp.systems.task.InitError` unless ``init`` is a block pose
+    ``(x [m], y [m], theta [rad])`` of finite numbers with the block inside the domain."""
+    if len(init) != 3 or not all(math.isfinite(float(v)) for v in init):
+        raise InitError(
+            f"argument 'init': expected three finite numbers (x, y, theta), got {list(init)}"
+        )
+    (xlo, xhi), (ylo, yhi) = params.s_x_bounds, params.s_y_bounds
+    if not (xlo <= init[0] <= xhi and ylo <= init[1] <= yhi):
+        raise InitError(f"argument --init: block position ({init[0]}, {init[1]}) is outside "
+                        f"the domain x in [{xlo}, {xhi}], y in [{ylo}, {yhi}] [m]")
+
+
 def simulate_episode(
     policy: PolicyFn,
     preset: PusherTrainPreset,
@@ -87,6 +105,9 @@ def simulate_episode(
     seconds: float = 50.0,
     gif: str | None = None,
     png: str | None = None,
+    simulator: Callable[[PusherSliderParams], Simulator] | None = None,
+    draw: DrawFn | None = None,
+    label: str | None = None,
 ) -> dict[str, Any]:
     """One closed-loop episode from block pose ``init`` (pusher separated on face 0).
 
@@ -98,33 +119,56 @@ def simulate_episode(
         disturb: apply the mid-run disturbance (spec 7c).
         seconds: episode length [s].
         gif: write an animation there. png: write a trajectory figure there.
+        simulator: ``params -> Simulator`` that steps the episode (default: the model), e.g.
+            :class:`ttdp.sim.mujoco.MujocoSimulator`.
+        draw: ``(states (T + 1, 6), params, init, png=, gif=) -> dict`` of files written
+            (default :func:`draw_episode`).
+        label: recorded as ``"sim"`` in the result (e.g. ``"mujoco"``).
 
     Returns:
-        Final errors [m, m, rad], success flags, face switches, the files written.
+        Final errors [m, m, rad], success flags, face switches, the files written and a
+        one-line ``summary``.
+
+    Raises:
+        InitError: ``init`` is not three finite numbers, or the block is outside the domain.
     """
-    if len(init) != 3 or not all(math.isfinite(float(v)) for v in init):
-        raise ValueError(
-            f"argument 'init': expected three finite numbers (x, y, theta), got {init}"
-        )
     params = with_load(preset.params) if weight else preset.params
-    lo, hi = params.s_x_bounds
-    if not (lo <= init[0] <= hi and params.s_y_bounds[0] <= init[1] <= params.s_y_bounds[1]):
-        raise ValueError(f"argument 'init': block position {init[:2]} is outside the domain")
+    check_start(init, params)
     res = rollout(policy, start_state(init, params), params, episode_steps(params, seconds),
-                  record=True, disturbance=PAPER_DISTURBANCE if disturb else None)
+                  record=True, disturbance=PAPER_DISTURBANCE if disturb else None,
+                  simulator=simulator(params) if simulator is not None else None)
     out = episode_summary(res)
+    if label is not None:
+        out["sim"] = label
     if disturb:
         out.update(faces_around_disturbance(res))
-    states = episode_states(res)
+    if png or gif:
+        out.update((draw or draw_episode)(episode_states(res), params, init, png=png, gif=gif))
+    out["summary"] = summary_line(out)
+    return out
+
+
+def draw_episode(states: torch.Tensor, params: PusherSliderParams, init: tuple[float, ...], *,
+                 png: str | None, gif: str | None) -> dict[str, Any]:
+    """A trajectory figure (``png``) and an animation (``gif``) of ``(T + 1, 6)`` states, by
+    :mod:`ttdp.viz`; returns ``{"png": ..., "gif": ...}`` for the files written."""
+    out: dict[str, Any] = {}
     if png:
-        from .viz import plot_trajectories
+        from ...viz import plot_trajectories
 
         title = f"start {tuple(round(v, 3) for v in init)}"
         plot_trajectories([states], params, path=png, title=title)
         out["png"] = png
     if gif:
-        from .viz import animate_episode
+        from ...viz import animate_episode
 
         animate_episode(states, params, gif)
         out["gif"] = gif
     return out
+
+
+def summary_line(out: dict[str, Any]) -> str:
+    """One line on an episode of :func:`simulate_episode` (what ``ttdp simulate`` prints)."""
+    return (f"final error: x {100 * out['x_err']:.2f} cm, y {100 * out['y_err']:.2f} cm, "
+            f"theta {out['theta_err']:.3f} rad; success {out['success']}; face switches "
+            f"{out['switches']}")

@@ -15,18 +15,18 @@ from typing import Protocol
 
 import torch
 
-from .._validate import check_int, check_positive
-from ..systems.pusher_slider.dynamics import (
+from ..._validate import check_int, check_positive
+from .dynamics import (
     ACTION_DIM,
     check_actions,
     check_states,
     disturb,
     step_with_mode,
 )
-from ..systems.pusher_slider.params import PusherSliderParams
-from ..systems.pusher_slider.reward import is_switch, reward
-from ..systems.pusher_slider.task import DISCOUNT
 from .metrics import PRIMARY, EpisodeMetrics, SuccessCriterion, in_domain, in_tolerance, summarize
+from .params import PusherSliderParams
+from .reward import is_switch, reward
+from .task import DISCOUNT
 
 __all__ = [
     "Policy",

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import torch
 
-from ..systems.pusher_slider.dynamics import check_states, wrap_angle
-from ..systems.pusher_slider.params import PusherSliderParams
-from ..systems.pusher_slider.task import exits
+from ..angles import wrap_angle
+from .dynamics import check_states
+from .params import PusherSliderParams
+from .task import exits
 
 __all__ = [
     "SuccessCriterion",

@@ -1,0 +1,139 @@
+"""The task contract: every system folder registers one task, and a new task needs nothing above
+``ttdp/systems``: the smallest possible one, defined and registered here, trains, evaluates,
+simulates and reloads through the same code (CLI included) as the shipped tasks."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import pytest
+import torch
+
+from ttdp.cli import main
+from ttdp.dp import Problem, SolverConfig
+from ttdp.runs import RunError, read_run
+from ttdp.systems import Task, get_task, register, task_names
+from ttdp.systems.registry import unregister
+from ttdp.systems.rollout import rollout, uniform_starts
+from ttdp.tt import Axis, Grid
+
+SHIPPED = {"pusher", "pendulum", "cartpole", "point_mass", "hybrid_toy"}
+
+
+@dataclass(frozen=True)
+class LineParams:
+    dt: float = 0.1
+
+
+@dataclass(frozen=True)
+class LinePreset:
+    params: LineParams = LineParams()
+    n: int = 21
+    gamma: float = 0.9
+    horizon: float = 3.0
+    solver: SolverConfig = field(default_factory=lambda: SolverConfig(
+        eps_v=1e-4, eps_a=1e-4, max_rank_v=8, max_rank_a=8, n_v=2, delta_max=1e-3,
+        max_iterations=3))
+
+
+def _problem(pr: LinePreset) -> Problem:
+    # x' = x + dt u on [-1, 1], reward -x^2: drive the point to 0
+    return Problem(
+        name="line",
+        state_grid=Grid.of(Axis.uniform(-1.0, 1.0, pr.n, name="x")),
+        action_grid=Grid.of(Axis.uniform(-1.0, 1.0, 5, name="u")),
+        step=lambda s, a: (s + pr.params.dt * a).clamp(-1.0, 1.0),
+        reward=lambda s, a: -s[:, 0] ** 2,
+        gamma=pr.gamma,
+        dt=pr.params.dt,
+        params=pr.params,
+    )
+
+
+def _success(traj: torch.Tensor, params: LineParams) -> torch.Tensor:
+    return traj[-1, :, 0].abs() <= 0.15
+
+
+LINE = Task(
+    name="line_test",
+    presets={"tiny": LinePreset()},
+    default_preset="tiny",
+    make_problem=_problem,
+    initial_states=lambda pr, which, n, seed: uniform_starts(_problem(pr), n, seed or 0),
+    success=_success,
+    horizon=lambda pr: pr.horizon,
+)
+
+
+@pytest.fixture
+def line_task():
+    register(LINE)
+    yield LINE
+    unregister(LINE.name)
+
+
+def test_every_shipped_system_registers_one_task():
+    assert SHIPPED <= set(task_names())
+    for name in SHIPPED:
+        task = get_task(name)
+        prob = task.make_problem(task.preset())
+        x0 = task.initial_states(task.preset(), task.initial_sets[0], 3, None)
+        assert x0.shape == (3, prob.n_state) and bool(torch.isfinite(x0).all())
+        # seeded: the same set twice
+        torch.testing.assert_close(x0, task.initial_states(task.preset(), task.initial_sets[0],
+                                                           3, None))
+
+
+def test_registry_refuses_clashes_and_unknown_names():
+    with pytest.raises(ValueError, match="already registered"):
+        register(Task(**{**LINE.__dict__, "name": "pendulum"}))
+    with pytest.raises(ValueError, match="expected one of"):
+        get_task("no_such_task")
+    with pytest.raises(ValueError, match="default_preset"):
+        Task(**{**LINE.__dict__, "default_preset": "nope"})
+    with pytest.raises(ValueError, match="has presets"):
+        LINE.preset("quick")
+
+
+def test_generic_rollout_freezes_an_episode_at_its_exit():
+    base = _problem(LinePreset())
+    prob = Problem(name="line", state_grid=base.state_grid, action_grid=base.action_grid,
+                   step=lambda s, a: s + 0.1 * a, reward=base.reward, gamma=0.9, dt=0.1,
+                   exits=lambda s: s[:, 0].abs() > 1.0)
+    x0 = torch.tensor([[0.95], [0.0]], dtype=torch.float64)
+    ep = rollout(prob, lambda s: torch.ones_like(s), x0, 5)
+    assert ep.exit_step.tolist() == [0, -1]
+    assert ep.left_domain.tolist() == [True, False]
+    assert float(ep.states[-1, 0, 0]) == pytest.approx(0.95)  # frozen at its last inside state
+    assert float(ep.states[-1, 1, 0]) == pytest.approx(0.5)
+
+
+def test_a_task_defined_in_a_test_file_runs_through_the_cli(line_task, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "line_test", "--out", str(run), "--quiet"]) == 0
+    info = read_run(run)
+    assert info.system == "line_test" and info.preset_name == "tiny"
+    d = json.loads((run / "run.json").read_text())
+    assert d["system"] == "line_test" and d["state_grid"] == [21] and d["params"] == {"dt": 0.1}
+    capsys.readouterr()
+    assert main(["evaluate", str(run), "--episodes", "40", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n"] == 40 and out["success_rate"] > 0.9 and out["preset"] == "tiny"
+    png = tmp_path / "ep.png"
+    assert main(["simulate", str(run), "--init", "0.8", "--png", str(png), "--json"]) == 0
+    ep = json.loads(capsys.readouterr().out)
+    assert ep["success"] and abs(ep["final_state"][0]) <= 0.15 and png.stat().st_size > 0
+    # the pusher's options and a GIF are refused by name, exit 2
+    assert main(["simulate", str(run), "--init", "0.8", "--weight"]) == 2
+    assert main(["evaluate", str(run), "--set", "central"]) == 2
+    assert main(["train", "line_test", "--preset", "quick", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_run_json_of_another_version_is_refused_by_name(line_task, tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", "line_test", "--out", str(run), "--quiet", "--iterations", "1"]) == 0
+    d = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps({**d, "version": 2}))
+    with pytest.raises(RunError, match="format version 2"):
+        read_run(run)
