@@ -50,7 +50,7 @@ BENCH: dict[str, dict] = {
             dict(n_theta=121, n_omega=121, n_torque=41),
             dict(n_theta=241, n_omega=241, n_torque=81),
         ],
-        "solver": dict(max_rank_v=256, max_rank_a=256),
+        "solver": dict(value=dict(max_rank=256), advantage=dict(max_rank=256)),
     },
     "point_mass": {
         "task": "point_mass",
@@ -61,7 +61,7 @@ BENCH: dict[str, dict] = {
             dict(n_pos=121, n_vel=33),
             dict(n_pos=241, n_vel=65),
         ],
-        "solver": dict(max_rank_v=256, max_rank_a=256),
+        "solver": dict(value=dict(max_rank=256), advantage=dict(max_rank=256)),
     },
     "hybrid_toy": {
         "task": "hybrid_toy",
@@ -73,7 +73,7 @@ BENCH: dict[str, dict] = {
             dict(n_pos=241, n_speed=41),
             dict(n_pos=481, n_speed=81),
         ],
-        "solver": dict(max_rank_v=256, max_rank_a=256),
+        "solver": dict(value=dict(max_rank=256), advantage=dict(max_rank=256)),
     },
     "cartpole": {
         "task": "cartpole",
@@ -87,7 +87,7 @@ BENCH: dict[str, dict] = {
         ],
         # Measured at 13x13x41x31: caps 64/160 bind (A needs rank ~210) and the solve drifts to a
         # 140 % wrong V; 128/320 with 15 advantage sweeps converges to 0.3 %.
-        "solver": dict(max_rank_v=128, max_rank_a=320, max_sweeps_a=15),
+        "solver": dict(value=dict(max_rank=128), advantage=dict(max_rank=320, max_sweeps=15)),
     },
     # The flagship: a 6-D state (one discrete axis) and 3-D action (one discrete), solved with
     # the `quick` training preset's solver. The last size is the `quick` grid itself.

@@ -10,6 +10,7 @@ import torch
 from ttdp.dp import (
     CheckpointError,
     ConfigMismatch,
+    IterationRecord,
     ProblemMismatch,
     Solution,
     SolverConfig,
@@ -19,8 +20,10 @@ from ttdp.dp import (
 )
 from ttdp.systems import pendulum
 
-CFG = SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=12, max_rank_a=12, n_v=2,
-                   max_iterations=5, delta_max=0.0, seed=11)
+CFG = SolverConfig(
+    value=dict(eps=1e-4, max_rank=12), advantage=dict(eps=1e-4, max_rank=12), n_v=2,
+    max_iterations=5, delta_max=0.0, seed=11,
+)
 
 
 def problem(**kw):
@@ -67,8 +70,8 @@ def test_checkpoint_from_other_problem_or_config_is_refused(tmp_path):
         solve(pendulum.make_problem("tiny", n_theta=14, n_omega=11, n_torque=5), CFG, resume=path)
     with pytest.raises(ProblemMismatch, match="gamma"):
         solve(problem(gamma=0.9), CFG, resume=path)
-    with pytest.raises(ConfigMismatch, match="eps_v"):
-        solve(problem(), CFG.replace(eps_v=1e-3), resume=path)
+    with pytest.raises(ConfigMismatch, match="value.eps"):
+        solve(problem(), CFG.replace(value=dict(eps=1e-3)), resume=path)
     with pytest.raises(ConfigMismatch, match="seed"):
         solve(problem(), CFG.replace(seed=3), resume=path)
 
@@ -112,9 +115,42 @@ def test_config_fields_added_later_take_their_defaults(tmp_path):
     path = tmp_path / "c.ckpt"
     solve(problem(), CFG.replace(max_iterations=1), checkpoint=path)
     state = torch.load(path, weights_only=True)
-    del state["config"]["retry_factor"]
+    del state["config"]["warm"]["retry_factor"]
     del state["sha256"]  # files of that age carry no content hash either
     torch.save(state, path)
     assert solve(problem(), CFG.replace(max_iterations=2), resume=path).iterations == 2
     with pytest.raises(ConfigMismatch, match="retry_factor"):
-        solve(problem(), CFG.replace(retry_factor=3.0), resume=path)
+        solve(problem(), CFG.replace(warm=dict(retry_factor=3.0)), resume=path)
+
+
+def test_flat_configs_of_older_files_read_into_the_composed_layout(tmp_path):
+    """Checkpoints written before the configuration was composed (eps_v, max_rank_a, ...)
+    resume; the flat names map onto the parts and nothing else is accepted."""
+    legacy = {"eps_v": 1e-4, "eps_a": 1e-4, "max_rank_v": 12, "max_rank_a": 12,
+              "max_sweeps_v": 10, "max_sweeps_a": 10, "kick_rank": None, "warm_start": True,
+              "warm_rank_fraction": 0.5, "retry_factor": 10.0,
+              **{k: v for k, v in CFG.to_dict().items()
+                 if k not in ("value", "advantage", "warm")}}
+    assert SolverConfig.from_dict(legacy) == CFG
+    assert SolverConfig.from_dict(CFG.to_dict()) == CFG
+    path = tmp_path / "c.ckpt"
+    solve(problem(), CFG.replace(max_iterations=1), checkpoint=path)
+    state = torch.load(path, weights_only=True)
+    state["config"] = legacy
+    del state["sha256"]
+    torch.save(state, path)
+    assert solve(problem(), CFG.replace(max_iterations=2), resume=path).iterations == 2
+    with pytest.raises(ValueError, match="eps_x"):
+        SolverConfig.from_dict({**legacy, "eps_x": 1.0})
+    with pytest.raises(ValueError, match="value.nope"):
+        SolverConfig.from_dict({"value": {"nope": 1}})
+
+
+def test_each_iteration_records_why_its_crosses_stopped():
+    from ttdp.tt import StopReason
+
+    sol = solve(problem(), CFG.replace(max_iterations=2))
+    names = {s.value for s in StopReason}
+    assert all(r.stop_v in names and r.stop_a in names for r in sol.history)
+    back = IterationRecord.from_dict(sol.history[-1].to_dict())
+    assert (back.stop_v, back.stop_a) == (sol.history[-1].stop_v, sol.history[-1].stop_a)

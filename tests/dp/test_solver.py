@@ -60,8 +60,10 @@ def small_pendulum(**kw):
     return pendulum.make_problem("tiny", n_theta=12, n_omega=11, n_torque=5, **kw)
 
 
-SMALL = SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=12, max_rank_a=12, n_v=2,
-                     max_iterations=3, delta_max=0.0)
+SMALL = SolverConfig(
+    value=dict(eps=1e-4, max_rank=12), advantage=dict(eps=1e-4, max_rank=12), n_v=2,
+    max_iterations=3, delta_max=0.0,
+)
 
 
 def test_stops_at_max_iterations_and_on_callback():
@@ -163,12 +165,13 @@ def test_warns_when_a_rank_cap_keeps_the_cross_inaccurate():
     with warnings.catch_warnings():
         warnings.simplefilter("error", CrossAccuracyWarning)
         solve(prob, SMALL)  # full-rank caps on a 12 x 11 grid: accurate, no warning
-    capped = SMALL.replace(max_rank_v=1, max_rank_a=1)
+    capped = SMALL.replace(value=dict(max_rank=1), advantage=dict(max_rank=1))
     with pytest.warns(CrossAccuracyWarning) as got:
         sol = solve(prob, capped)
     msgs = [str(w.message) for w in got if w.category is CrossAccuracyWarning]
     assert 1 <= len(msgs) <= 2  # at most once per phase
-    assert all("rank cap binds" in m and "max_rank_" in m for m in msgs)
+    assert all("rank cap binds" in m and ".max_rank" in m and "stop reason max_rank" in m
+               for m in msgs)
     errs = [(r.cross_error_v, r.cross_error_a) for r in sol.history]
     assert any(max(e) > 10 * 1e-4 for e in errs)
 
@@ -178,8 +181,10 @@ def test_skipped_value_update_does_not_read_as_convergence():
     # and returns it unchanged, so ||V^k - V^{k-1}|| is exactly 0: delta must then be the change
     # the cross measured, and the run must not stop as converged on a 0.
     prob = small_pendulum()
-    cfg = SolverConfig(eps_v=0.2, eps_a=1e-2, n_v=1, delta_max=1e-9, max_iterations=6,
-                       max_rank_v=8, max_rank_a=8, max_sweeps_v=2, max_sweeps_a=2)
+    cfg = SolverConfig(
+        value=dict(eps=0.2, max_rank=8, max_sweeps=2),
+        advantage=dict(eps=1e-2, max_rank=8, max_sweeps=2), n_v=1, delta_max=1e-9, max_iterations=6,
+    )
     sol = solve(prob, cfg)
     deltas = [r.delta for r in sol.history[1:]]
     skipped = [r for r in sol.history[1:] if r.sweeps_v == 0]

@@ -116,10 +116,10 @@ def test_solution_of_another_run_is_refused(run_copy, tiny_run, capsys):
     """A solution of another preset (here: other solver settings) copied into a run."""
     run = read_run(run_copy)
     sol = Solution.load(run_copy / "solution.pt")
-    other = sol.config.replace(eps_v=0.5)
+    other = sol.config.replace(value=dict(eps=0.5))
     Solution(sol.V, sol.A, sol.problem, sol.fingerprint, other, sol.history, sol.stop_reason,
              sol.iterations, sol.rng_state).save(run_copy / "solution.pt")
-    with pytest.raises(RunError, match="does not belong to run.*eps_v"):
+    with pytest.raises(RunError, match="does not belong to run.*value.eps"):
         load_policy(run_copy)
     assert main(["evaluate", str(run_copy), "--episodes", "1"]) == 1
     err = capsys.readouterr().err

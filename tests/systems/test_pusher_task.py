@@ -52,7 +52,7 @@ def test_presets_are_named_and_consistent() -> None:
     paper = get_train_preset("paper")
     assert paper.grids.state.shape == (201, 201, 200, 8, 200, 4)
     assert paper.grids.action.shape == (50, 50, 4)
-    assert paper.solver.eps_v == paper.solver.eps_a == 1e-3 and paper.gamma == 0.99
+    assert paper.solver.value.eps == paper.solver.advantage.eps == 1e-3 and paper.gamma == 0.99
     with pytest.raises(ValueError, match="preset"):
         get_train_preset("huge")
 

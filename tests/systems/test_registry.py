@@ -33,8 +33,9 @@ class LinePreset:
     gamma: float = 0.9
     horizon: float = 3.0
     solver: SolverConfig = field(default_factory=lambda: SolverConfig(
-        eps_v=1e-4, eps_a=1e-4, max_rank_v=8, max_rank_a=8, n_v=2, delta_max=1e-3,
-        max_iterations=3))
+        value=dict(eps=1e-4, max_rank=8), advantage=dict(eps=1e-4, max_rank=8), n_v=2,
+        delta_max=1e-3, max_iterations=3,
+    ))
 
 
 def _problem(pr: LinePreset) -> Problem:

@@ -1,4 +1,10 @@
-"""SolverConfig: the frozen settings of the TT value-iteration solver, with named presets."""
+"""SolverConfig: the frozen settings of the TT value-iteration solver, composed of the settings of
+its parts: the value cross, the advantage cross (:class:`ttdp.tt.CrossConfig`), their warm start
+(:class:`ttdp.tt.warm.WarmConfig`) and the argmax (:class:`ttdp.optim.TTGOConfig`).
+
+``to_dict`` nests the parts (``{"value": {"eps": ...}, ...}``); ``from_dict`` also reads the flat
+layout of files written before the parts were composed (``eps_v``, ``max_rank_a``, ...).
+"""
 
 from __future__ import annotations
 
@@ -11,14 +17,33 @@ import torch
 
 from .._validate import check_int, check_positive, check_probability
 from ..optim import TTGOConfig
+from ..tt.cross import CrossConfig
+from ..tt.warm import WarmConfig
 from .problem import RewardScaling
 
-__all__ = ["SolverConfig", "ConfigMismatch", "RESUME_FREE_FIELDS"]
+__all__ = ["SolverConfig", "ConfigMismatch", "RESUME_FREE_FIELDS", "LEGACY_FIELDS"]
 
 # Fields a resumed run may change: they only decide when to stop or where to compute.
 RESUME_FREE_FIELDS = frozenset({"max_iterations", "delta_max", "device", "max_batch"})
 
 _DTYPES = {"float32": torch.float32, "float64": torch.float64}
+
+LEGACY_FIELDS: dict[str, tuple[str, ...]] = {
+    "eps_v": ("value", "eps"), "max_rank_v": ("value", "max_rank"),
+    "max_sweeps_v": ("value", "max_sweeps"), "eps_a": ("advantage", "eps"),
+    "max_rank_a": ("advantage", "max_rank"), "max_sweeps_a": ("advantage", "max_sweeps"),
+    "warm_start": ("warm", "enabled"), "warm_rank_fraction": ("warm", "rank_fraction"),
+    "retry_factor": ("warm", "retry_factor"),
+}
+"""Flat fields of configurations written before composition -> their place now (``kick_rank``
+set both crosses' ``kick_rank``; ``None`` meant the cross default)."""
+# The solver sets these fields of every cross from its own (one seed stream, one dtype/device).
+_CROSS_RUN_FIELDS = ("seed", "max_batch", "dtype", "device")
+_PARTS = {"value": CrossConfig, "advantage": CrossConfig, "ttgo": TTGOConfig, "warm": WarmConfig}
+
+
+def _cross(**kw: Any) -> Any:
+    return field(default_factory=lambda: CrossConfig(**kw))
 
 
 class ConfigMismatch(ValueError):
@@ -30,74 +55,57 @@ class SolverConfig:
     """Settings of :func:`ttdp.dp.solve` (Algorithm 1 of the paper).
 
     Attributes:
-        eps_v: relative accuracy of TT-Cross (and rounding) for the value function.
-        eps_a: relative accuracy of TT-Cross (and rounding) for the advantage function.
-        max_rank_v: rank cap of the value TT.
-        max_rank_a: rank cap of the advantage TT.
-        max_sweeps_v: most cross sweeps per value update.
-        max_sweeps_a: most cross sweeps per advantage fit.
+        value: the value crosses (``eps``: relative accuracy, also of rounding; ``max_rank``;
+            ``max_sweeps``; ...). Their ``seed``, ``max_batch``, ``dtype`` and ``device`` are
+            set by the solver from the fields below.
+        advantage: the advantage cross (as ``value``).
+        ttgo: :class:`ttdp.optim.TTGOConfig` for ``argmax_a A(s, a)`` (``None``: its defaults).
+        warm: how each cross starts from the previous iterate (:class:`ttdp.tt.warm.WarmConfig`).
         n_v: value updates (policy-evaluation steps) per iteration.
         alpha: advantage blending ``A^k = alpha A_hat + (1 - alpha) A^{k-1}``, in ``(0, 1]``.
         delta_max: stop when ``||V^k - V^{k-1}|| / ||V^{k-1}|| <= delta_max``.
         max_iterations: most policy-iteration steps.
-        ttgo: :class:`ttdp.optim.TTGOConfig` for ``argmax_a A(s, a)`` (``None``: its defaults).
         max_batch: most points per function call and per TT evaluation (memory bound).
         dtype: float dtype of the TTs (``torch.float64`` or ``torch.float32``).
         device: device of the TTs and of the evaluations (``None``: CPU).
         seed: seed of all crosses and TTGO calls (a run is reproducible from it).
         reward_scaling: ``"none"`` (reward as is) or ``"dt"`` (reward times ``dt``, as in the
             authors' code).
-        warm_start: start each value cross from the previous value TT and each advantage
-            cross from the previous advantage TT.
-        warm_rank_fraction: a warm start is truncated to at most this fraction of the rank cap
-            (cross only adds pivots, so a start at the cap could not adapt), in ``(0, 1]``.
-        retry_factor: a warm-started cross whose validation error exceeds ``retry_factor``
-            times its ``eps`` is redone from a cold start.
         cache_policy: remember ``pi^k(s)`` per grid state within an iteration, so the ``n_v``
             value updates never recompute the argmax at a state already seen.
-        kick_rank: rank enrichment per cross sweep (``None``: the cross default).
     """
 
-    eps_v: float = 1e-3
-    eps_a: float = 1e-3
-    max_rank_v: int = 64
-    max_rank_a: int = 64
-    max_sweeps_v: int = 10
-    max_sweeps_a: int = 10
+    value: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
+    advantage: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
+    ttgo: TTGOConfig = field(default_factory=TTGOConfig)
+    warm: WarmConfig = field(default_factory=WarmConfig)
     n_v: int = 1
     alpha: float = 1.0
     delta_max: float = 1e-4
     max_iterations: int = 100
-    ttgo: TTGOConfig = field(default_factory=TTGOConfig)
     max_batch: int = 2**16
     dtype: torch.dtype = torch.float64
     device: str | None = None
     seed: int = 0
     reward_scaling: RewardScaling = RewardScaling.NONE
-    warm_start: bool = True
-    warm_rank_fraction: float = 0.5
-    retry_factor: float = 10.0
     cache_policy: bool = True
-    kick_rank: int | None = None
 
     def __post_init__(self) -> None:
-        check_positive("eps_v", self.eps_v)
-        check_positive("eps_a", self.eps_a)
-        check_int("max_rank_v", self.max_rank_v, minimum=1)
-        check_int("max_rank_a", self.max_rank_a, minimum=1)
-        check_int("max_sweeps_v", self.max_sweeps_v, minimum=1)
-        check_int("max_sweeps_a", self.max_sweeps_a, minimum=1)
+        for name, cls in _PARTS.items():
+            part = getattr(self, name)
+            if part is None and name == "ttgo":
+                object.__setattr__(self, "ttgo", TTGOConfig())
+            elif isinstance(part, dict):  # e.g. SolverConfig(value={"eps": 1e-4})
+                object.__setattr__(self, name, _part(name, part))
+            elif not isinstance(part, cls):
+                raise TypeError(f"argument '{name}': expected a {cls.__name__}, got "
+                                f"{type(part).__name__}")
         check_int("n_v", self.n_v, minimum=1)
         check_probability("alpha", self.alpha)
         if self.alpha == 0:
             raise ValueError("argument 'alpha': expected a number in (0, 1], got 0")
         check_positive("delta_max", self.delta_max, allow_zero=True)
         check_int("max_iterations", self.max_iterations, minimum=0)
-        if self.ttgo is None:
-            object.__setattr__(self, "ttgo", TTGOConfig())
-        if not isinstance(self.ttgo, TTGOConfig):
-            got = type(self.ttgo).__name__
-            raise TypeError(f"argument 'ttgo': expected a TTGOConfig, got {got}")
         check_int("max_batch", self.max_batch, minimum=1)
         if isinstance(self.dtype, str):
             if self.dtype not in _DTYPES:
@@ -118,31 +126,34 @@ class SolverConfig:
             raise ValueError(
                 f"argument 'reward_scaling': expected 'none' or 'dt', got {self.reward_scaling!r}"
             ) from None
-        check_probability("warm_rank_fraction", self.warm_rank_fraction)
-        if self.warm_rank_fraction == 0:
-            raise ValueError("argument 'warm_rank_fraction': expected a number in (0, 1], got 0")
-        check_positive("retry_factor", self.retry_factor)
-        if self.kick_rank is not None:
-            check_int("kick_rank", self.kick_rank, minimum=1)
-        for name in ("warm_start", "cache_policy"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"argument '{name}': expected a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.cache_policy, bool):
+            raise TypeError(f"argument 'cache_policy': expected a bool, got {self.cache_policy!r}")
+
+    def cross_config(self, part: str, seed: int) -> CrossConfig:
+        """The settings of one cross of ``part`` (``"value"`` or ``"advantage"``) with this run's
+        ``seed`` (of that cross), ``max_batch``, ``dtype`` and ``device``."""
+        return dataclasses.replace(getattr(self, part), seed=seed, max_batch=self.max_batch,
+                                   dtype=self.dtype, device=self.device)
 
     def replace(self, **changes: Any) -> SolverConfig:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again). A part may be given as a dict of
+        its fields to change, e.g. ``replace(value={"max_rank": 128})``."""
+        for name in _PARTS:
+            if isinstance(changes.get(name), dict):
+                changes[name] = dataclasses.replace(getattr(self, name), **changes[name])
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able dict (dtype as a string, TTGO config as a dict)."""
+        """JSON-able dict: the parts nested, dtype as a string."""
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name == "dtype":
+            if f.name in _PARTS:
+                v = _jsonable(dataclasses.asdict(v))
+            elif f.name == "dtype":
                 v = str(v).replace("torch.", "")
             elif f.name == "reward_scaling":
                 v = v.value
-            elif f.name == "ttgo":
-                v = _jsonable(dataclasses.asdict(v))
             elif isinstance(v, float) and not math.isfinite(v):
                 v = repr(v)
             out[f.name] = v
@@ -150,30 +161,79 @@ class SolverConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SolverConfig:
-        """Inverse of :meth:`to_dict` (missing fields take their defaults)."""
+        """Inverse of :meth:`to_dict` (missing fields take their defaults); also reads the flat
+        layout of older files (:data:`LEGACY_FIELDS`, ``kick_rank``).
+
+        Raises:
+            ValueError: an entry that is no field (the message names it).
+        """
         d = dict(d)
-        tt = d.pop("ttgo", None)
-        ttgo = None
-        if isinstance(tt, dict):
-            names = {f.name for f in dataclasses.fields(TTGOConfig)}
-            ttgo = TTGOConfig(**{k: v for k, v in tt.items() if k in names})
-        return cls(ttgo=ttgo, **d)
+        parts: dict[str, dict[str, Any]] = {}
+        for name in _PARTS:
+            part = d.pop(name, None)
+            if isinstance(part, dict):
+                parts[name] = dict(part)
+        for old, (part, key) in LEGACY_FIELDS.items():
+            if old in d:
+                parts.setdefault(part, {})[key] = d.pop(old)
+        kick = d.pop("kick_rank", None)
+        if kick is not None:
+            for part in ("value", "advantage"):
+                parts.setdefault(part, {})["kick_rank"] = kick
+        unknown = sorted(set(d) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"solver configuration: unknown entries {unknown}")
+        return cls(**{k: _part(k, v) for k, v in parts.items()}, **d)
 
     def check_resumable(self, other: dict[str, Any], what: str = "checkpoint") -> None:
-        """Raise :class:`ConfigMismatch` if ``other`` (a :meth:`to_dict`) differs in a field
-        that changes the iterates (anything but ``RESUME_FREE_FIELDS``)."""
-        mine = self.to_dict()
+        """Raise :class:`ConfigMismatch` if ``other`` (a :meth:`to_dict`, in either layout)
+        differs in a field that changes the iterates (anything but ``RESUME_FREE_FIELDS``)."""
+        mine = _flat(self.to_dict())
         # A field the stored config lacks (written before the field existed) had its default.
-        other = {**SolverConfig().to_dict(), **other}
-        diff = sorted(
-            k for k in set(mine) | set(other)
-            if k not in RESUME_FREE_FIELDS and mine.get(k) != other.get(k)
-        )
+        theirs = _flat(SolverConfig.from_dict(other).to_dict())
+        diff = sorted(k for k in set(mine) | set(theirs)
+                      if k not in RESUME_FREE_FIELDS and not _set_by_solver(k)
+                      and mine.get(k) != theirs.get(k))
         if diff:
-            parts = ", ".join(f"{k}: {other.get(k)!r} vs {mine.get(k)!r}" for k in diff)
+            parts = ", ".join(f"{k}: {theirs.get(k)!r} vs {mine.get(k)!r}" for k in diff)
             raise ConfigMismatch(
                 f"the {what} was made with another solver configuration ({what} vs now: {parts})"
             )
+
+
+def _set_by_solver(key: str) -> bool:
+    """``value.seed`` and the like: fields of a cross that the solver overwrites."""
+    part, _, name = key.partition(".")
+    return part in ("value", "advantage") and name in _CROSS_RUN_FIELDS
+
+
+def _default_part(name: str) -> Any:
+    return SolverConfig.__dataclass_fields__[name].default_factory()
+
+
+def _part(name: str, d: dict[str, Any], base: Any = None) -> Any:
+    """A part (``value``/``advantage``/``ttgo``/``warm``) from a dict of its fields, on top of
+    ``base`` (default: the solver's default of that part)."""
+    names = {f.name for f in dataclasses.fields(_PARTS[name])}
+    unknown = sorted(set(d) - names)
+    if unknown and name != "ttgo":  # stored TTGO settings have always been read leniently
+        raise ValueError(
+            f"solver configuration: unknown entries {[f'{name}.{k}' for k in unknown]}"
+        )
+    d = {k: v for k, v in d.items() if k in names}
+    if isinstance(d.get("dtype"), str):
+        d["dtype"] = _DTYPES.get(d["dtype"], d["dtype"])
+    return dataclasses.replace(_default_part(name) if base is None else base, **d)
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
 
 
 def _jsonable(x: Any) -> Any:

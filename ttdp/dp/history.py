@@ -59,6 +59,9 @@ class IterationRecord:
         cross_error_v: validation error estimate of the last value cross (``nan`` if none).
         cross_error_a: validation error estimate of the advantage cross.
         sweeps_v: cross sweeps of the ``n_v`` value updates. sweeps_a: of the advantage fit.
+        stop_v: why the last value cross stopped (a :class:`ttdp.tt.StopReason` value, e.g.
+            ``"converged"``, ``"max_rank"``; ``None`` in records written before it was kept).
+        stop_a: why the advantage cross stopped.
     """
 
     iteration: int
@@ -73,6 +76,8 @@ class IterationRecord:
     cross_error_a: float = float("nan")
     sweeps_v: int = 0
     sweeps_a: int = 0
+    stop_v: str | None = None
+    stop_a: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (non-finite floats as strings ``"inf"``, ``"nan"``)."""
@@ -139,6 +144,7 @@ def _flat(r: IterationRecord) -> dict[str, Any]:
     row.update(
         total_seconds=r.total_seconds, value_mean=r.value_mean, cross_error_v=r.cross_error_v,
         cross_error_a=r.cross_error_a, sweeps_v=r.sweeps_v, sweeps_a=r.sweeps_a,
+        stop_v=r.stop_v or "", stop_a=r.stop_a or "",
     )
     return row
 

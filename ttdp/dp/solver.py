@@ -33,11 +33,12 @@ import torch
 from .._io import PathLike
 from ..optim import argmax, prepare
 from ..tt.create import zeros
-from ..tt.cross import cross
+from ..tt.cross import StopReason
 from ..tt.evaluate import eval_points
 from ..tt.ops import mean, norm
 from ..tt.round import round as tt_round
 from ..tt.tensor import TT
+from ..tt.warm import warm_cross
 from ._cache import RowCache, flat_index
 from .checkpoint import Checkpoint, check_compatible, load_checkpoint, save_checkpoint
 from .config import SolverConfig
@@ -73,20 +74,23 @@ def _check_accuracy(
     if len(recent) < span:
         return
     last = recent[-1]
-    phases = (("value", "v", cfg.eps_v, cfg.max_rank_v, max(last.ranks_v)),
-              ("advantage", "a", cfg.eps_a, cfg.max_rank_a, max(last.ranks_a)))
-    for phase, suffix, eps, cap, rank in phases:
+    phases = (("value", "v", cfg.value, max(last.ranks_v), last.stop_v),
+              ("advantage", "a", cfg.advantage, max(last.ranks_a), last.stop_a))
+    for phase, suffix, cc, rank, stop in phases:
         errs = [getattr(r, f"cross_error_{suffix}") for r in recent]
         # NaN (no cross that phase) compares False, so it never warns.
-        if phase in warned or not all(e > _ACCURACY_FACTOR * eps for e in errs):
+        if phase in warned or not all(e > _ACCURACY_FACTOR * cc.eps for e in errs):
             continue
         warned.add(phase)
-        hint = (f"the rank cap binds: raise max_rank_{suffix}" if rank >= cap
-                else f"raise max_sweeps_{suffix} or max_rank_{suffix}")
+        # the cross says why it stopped; records written before it did fall back to the rank
+        binds = stop == StopReason.MAX_RANK.value or (stop is None and rank >= cc.max_rank)
+        hint = (f"the rank cap binds: raise {phase}.max_rank" if binds
+                else f"raise {phase}.max_sweeps or {phase}.max_rank")
         warnings.warn(
             f"iteration {last.iteration}: the {phase} cross ended with a validation error of "
-            f"{errs[-1]:.2e}, above {_ACCURACY_FACTOR:g} x eps_{suffix} = {eps:g} (rank {rank}, "
-            f"cap {cap}); {hint}. The solution may be far from the exact one.",
+            f"{errs[-1]:.2e} (stop reason {stop}), above {_ACCURACY_FACTOR:g} x {phase}.eps = "
+            f"{cc.eps:g} (rank {rank}, cap {cc.max_rank}); {hint}. The solution may be far "
+            "from the exact one.",
             CrossAccuracyWarning, stacklevel=3,
         )
 
@@ -129,35 +133,14 @@ class _Context:
     def value_at(self, v: TT, s_tt: torch.Tensor) -> torch.Tensor:
         return eval_points(v, s_tt, out_of_range="clamp", max_batch=self.cfg.max_batch)
 
-    def cross(self, fn, grid, *, eps, max_rank, max_sweeps, seed, start) -> _Fit:
-        """TT-Cross of ``fn`` on ``grid``, warm-started from ``start`` where that helps."""
-        cfg = self.cfg
-        kw = dict(eps=eps, max_rank=max_rank, max_sweeps=max_sweeps, seed=seed,
-                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device)
-        if cfg.kick_rank is not None:
-            kw["kick_rank"] = cfg.kick_rank
-        # A zero TT (V^0) carries no pivot information: start such a cross cold.
-        if start is not None and (not cfg.warm_start or float(norm(start)) == 0.0):
-            start = None
-        if start is not None:
-            # Pivots are only ever added, so a start at the rank cap could not adapt to the new
-            # function: keep room for new pivots by truncating the start.
-            cap = max(1, int(cfg.warm_rank_fraction * max_rank))
-            if start.max_rank > cap:
-                start = tt_round(start, 0.0, max_rank=cap)
-        res = cross(fn, grid, start=start, **kw)
-        evals, sweeps = int(res.info.evaluations), int(res.info.sweeps)
-        if start is not None and not res.info.error <= cfg.retry_factor * eps:
-            # The warm start misled the cross (its validation error says so): redo it cold, and
-            # keep whichever is more accurate (measured on `paper`: a cold cross that runs out
-            # of sweeps can be 30x worse than the warm one it replaced).
-            cold = cross(fn, grid, start=None, **kw)
-            evals += int(cold.info.evaluations)
-            sweeps += int(cold.info.sweeps)
-            if cold.info.error <= res.info.error:
-                res = cold
-        unchanged = res.info.warm == "unchanged"
-        return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error), unchanged)
+    def cross(self, fn, grid, *, part: str, seed: int, start: TT | None) -> _Fit:
+        """TT-Cross of ``fn`` on ``grid`` with the settings of ``part`` (``"value"`` or
+        ``"advantage"``), warm-started from ``start`` by the rules of :mod:`ttdp.tt.warm`."""
+        w = warm_cross(fn, grid, self.cfg.cross_config(part, seed), start, self.cfg.warm)
+        info = w.result.info
+        stop = info.stop_reason.value if info.stop_reason is not None else None
+        return _Fit(w.result.tt.with_grid(grid), w.evaluations, w.sweeps, float(info.error),
+                    info.warm == "unchanged", stop)
 
 
 class _Fit(NamedTuple):
@@ -168,6 +151,7 @@ class _Fit(NamedTuple):
     sweeps: int
     error: float
     unchanged: bool = False  # the start was within eps of f and came back as it was
+    stop: str | None = None  # the kept cross's StopReason value
 
 
 class _Clock:
@@ -226,7 +210,7 @@ def _iteration(
     # Value updates under the fixed policy pi^k.
     t0 = time.perf_counter()
     v = v_prev
-    err_v, sweeps_v = float("nan"), 0
+    err_v, sweeps_v, stop_v = float("nan"), 0, None
     # A value cross whose start is already within eps of the Bellman target returns the start
     # unchanged; then ||V^k - V^{k-1}|| = 0 says nothing, and the change measured on its
     # held-out points (its validation error) stands for delta instead.
@@ -239,13 +223,12 @@ def _iteration(
             base, s1 = rows[:, ctx.m], rows[:, ctx.m + 1 :]
             return base + ctx.gamma * ctx.value_at(v_old, s1)
 
-        fit = ctx.cross(bellman, ctx.grid_s, eps=cfg.eps_v, max_rank=cfg.max_rank_v,
-                        max_sweeps=cfg.max_sweeps_v, seed=seeds[1 + j], start=v_old)
+        fit = ctx.cross(bellman, ctx.grid_s, part="value", seed=seeds[1 + j], start=v_old)
         if fit.unchanged and j == 0:
             skipped_change = fit.error
         v = fit.tt
         clock.evals["value"] += fit.evaluations
-        err_v = fit.error
+        err_v, stop_v = fit.error, fit.stop
         sweeps_v += fit.sweeps
     clock.seconds["value"] = time.perf_counter() - t0 - clock.seconds["policy"]
 
@@ -257,13 +240,12 @@ def _iteration(
         base, s1 = ctx.model(s_tt, a_tt)
         return base + ctx.gamma * ctx.value_at(v, s1) - ctx.value_at(v, s_tt)
 
-    fit_a = ctx.cross(advantage, ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
-                      max_sweeps=cfg.max_sweeps_a, seed=seeds[-1], start=a_prev)
+    fit_a = ctx.cross(advantage, ctx.grid_sa, part="advantage", seed=seeds[-1], start=a_prev)
     a_hat = fit_a.tt
     clock.evals["advantage"] = fit_a.evaluations
     if cfg.alpha < 1.0:
-        a = tt_round(a_hat * cfg.alpha + a_prev * (1.0 - cfg.alpha), cfg.eps_a,
-                     max_rank=cfg.max_rank_a).with_grid(ctx.grid_sa)
+        a = tt_round(a_hat * cfg.alpha + a_prev * (1.0 - cfg.alpha), cfg.advantage.eps,
+                     max_rank=cfg.advantage.max_rank).with_grid(ctx.grid_sa)
     else:
         a = a_hat
     clock.seconds["advantage"] = time.perf_counter() - t0
@@ -284,6 +266,8 @@ def _iteration(
         cross_error_a=fit_a.error,
         sweeps_v=sweeps_v,
         sweeps_a=fit_a.sweeps,
+        stop_v=stop_v,
+        stop_a=fit_a.stop,
     )
     return v, a, rec
 
@@ -369,8 +353,8 @@ def solve(
         a = _check_initial("initial_a", initial_a, ctx.grid_sa, ctx)
         if a is None:
             seed0 = int(torch.randint(0, _SEED_HIGH, (1,), generator=rng))
-            a = ctx.cross(_reward_fn(ctx), ctx.grid_sa, eps=cfg.eps_a, max_rank=cfg.max_rank_a,
-                          max_sweeps=cfg.max_sweeps_a, seed=seed0, start=None).tt
+            a = ctx.cross(_reward_fn(ctx), ctx.grid_sa, part="advantage", seed=seed0,
+                          start=None).tt
         if checkpoint is not None:
             save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, None), checkpoint)
 

@@ -28,6 +28,7 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .angles import wrap_angle
@@ -179,18 +180,27 @@ PRESETS: dict[str, CartPolePreset] = {
     "tiny": CartPolePreset(
         n_x=7, n_v=7, n_theta=21, n_omega=15, n_force=5, gamma=0.96, horizon=8.0,
         params=CartPoleParams(dt=0.08),
-        solver=SolverConfig(eps_v=2e-3, eps_a=5e-3, max_rank_v=24, max_rank_a=40, n_v=8,
-                            max_sweeps_a=5, delta_max=5e-3, max_iterations=15),
+        solver=SolverConfig(
+            value=CrossConfig(eps=2e-3, max_rank=24, max_sweeps=10),
+            advantage=CrossConfig(eps=5e-3, max_rank=40, max_sweeps=5), n_v=8, delta_max=5e-3,
+            max_iterations=15,
+        ),
     ),
     "small": CartPolePreset(
         n_x=13, n_v=13, n_theta=31, n_omega=21, n_force=9, gamma=0.96, horizon=8.0,
         params=CartPoleParams(dt=0.08),
-        solver=SolverConfig(eps_v=1e-3, eps_a=1e-3, max_rank_v=60, max_rank_a=100, n_v=4,
-                            delta_max=1e-3, max_iterations=40),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-3, max_rank=60, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=10), n_v=4, delta_max=1e-3,
+            max_iterations=40,
+        ),
     ),
     "default": CartPolePreset(
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=80, n_v=5,
-                            delta_max=1e-4, max_iterations=200),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10), n_v=5, delta_max=1e-4,
+            max_iterations=200,
+        ),
     ),
 }
 

@@ -21,6 +21,7 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .registry import register
@@ -116,13 +117,19 @@ class HybridToyPreset:
 PRESETS: dict[str, HybridToyPreset] = {
     "tiny": HybridToyPreset(
         n_pos=31, n_speed=6, gamma=0.95, horizon=6.0,
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=60, n_v=4,
-                            delta_max=1e-3, max_iterations=30),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10), n_v=4, delta_max=1e-3,
+            max_iterations=30,
+        ),
     ),
     "default": HybridToyPreset(
         n_pos=101, n_speed=21, gamma=0.97, horizon=8.0, params=HybridToyParams(dt=0.05),
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=100, n_v=5,
-                            delta_max=1e-4, max_iterations=150),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=100, max_sweeps=10), n_v=5, delta_max=1e-4,
+            max_iterations=150,
+        ),
     ),
 }
 

@@ -24,6 +24,7 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .angles import wrap_angle
@@ -159,7 +160,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.95,
         horizon=8.0,
         solver=SolverConfig(
-            eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=40, n_v=4, alpha=1.0,
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=40, max_sweeps=10), n_v=4, alpha=1.0,
             delta_max=1e-3, max_iterations=30,
         ),
     ),
@@ -171,7 +173,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.98,
         horizon=10.0,
         solver=SolverConfig(
-            eps_v=1e-4, eps_a=1e-4, max_rank_v=60, max_rank_a=80, n_v=5, alpha=1.0,
+            value=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10), n_v=5, alpha=1.0,
             delta_max=1e-4, max_iterations=200,
         ),
     ),
@@ -188,7 +191,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.999,
         horizon=20.0,
         solver=SolverConfig(
-            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, n_v=1, alpha=1.0,
+            value=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=10), n_v=1, alpha=1.0,
             delta_max=1e-5, max_iterations=1000, reward_scaling="dt",
         ),
     ),

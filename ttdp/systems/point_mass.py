@@ -22,6 +22,7 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .registry import register
@@ -134,14 +135,20 @@ class PointMassPreset:
 PRESETS: dict[str, PointMassPreset] = {
     "tiny": PointMassPreset(
         n_pos=31, n_vel=9, gamma=0.95, horizon=8.0,
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=60, n_v=4,
-                            delta_max=1e-3, max_iterations=30),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10), n_v=4, delta_max=1e-3,
+            max_iterations=30,
+        ),
     ),
     "default": PointMassPreset(
         n_pos=101, n_vel=21, gamma=0.97, horizon=10.0,
         params=PointMassParams(dt=0.05),
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=100, n_v=5,
-                            delta_max=1e-4, max_iterations=150),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=100, max_sweeps=10), n_v=5, delta_max=1e-4,
+            max_iterations=150,
+        ),
     ),
 }
 

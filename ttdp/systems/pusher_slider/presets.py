@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 from ...dp.config import SolverConfig
 from ...dp.problem import Problem, RewardScaling
 from ...optim import TTGOConfig
+from ...tt.cross import CrossConfig
 from .grids import PAPER_GRID, QUICK_GRID, TINY_GRID, PusherSliderGrids
 from .params import PAPER, PusherSliderParams
 from .task import DISCOUNT, make_problem
@@ -68,9 +69,9 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         params=PAPER,
         gamma=DISCOUNT,
         solver=SolverConfig(
-            eps_v=1e-2, eps_a=1e-2, max_rank_v=12, max_rank_a=16, max_sweeps_v=3,
-            max_sweeps_a=3, n_v=1, delta_max=1e-3, max_iterations=4, ttgo=_TTGO,
-            reward_scaling=RewardScaling.DT, max_batch=2**15,
+            value=CrossConfig(eps=1e-2, max_rank=12, max_sweeps=3),
+            advantage=CrossConfig(eps=1e-2, max_rank=16, max_sweeps=3), n_v=1, delta_max=1e-3,
+            max_iterations=4, ttgo=_TTGO, reward_scaling=RewardScaling.DT, max_batch=2**15,
         ),
         eval_every=2,
         eval_episodes=20,
@@ -82,9 +83,9 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         params=PAPER,
         gamma=DISCOUNT,
         solver=SolverConfig(
-            eps_v=1e-3, eps_a=1e-3, max_rank_v=40, max_rank_a=60, max_sweeps_v=4,
-            max_sweeps_a=4, n_v=2, delta_max=_DELTA_MAX, max_iterations=100, ttgo=_TTGO,
-            reward_scaling=RewardScaling.DT, max_batch=2**16,
+            value=CrossConfig(eps=1e-3, max_rank=40, max_sweeps=4),
+            advantage=CrossConfig(eps=1e-3, max_rank=60, max_sweeps=4), n_v=2, delta_max=_DELTA_MAX,
+            max_iterations=100, ttgo=_TTGO, reward_scaling=RewardScaling.DT, max_batch=2**16,
         ),
         eval_every=10,
         eval_episodes=100,
@@ -96,9 +97,10 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         params=PAPER,
         gamma=DISCOUNT,
         solver=SolverConfig(
-            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, max_sweeps_v=5,
-            max_sweeps_a=5, n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
-            reward_scaling=RewardScaling.DT, max_batch=10**5,
+            value=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=5),
+            advantage=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=5), n_v=2,
+            delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO, reward_scaling=RewardScaling.DT,
+            max_batch=10**5,
         ),
         eval_every=5,
         eval_episodes=100,
