@@ -191,3 +191,32 @@ def test_skipped_value_update_does_not_read_as_convergence():
     assert skipped, "the set-up must produce a skipped value update"
     assert all(d > 0.0 for d in deltas), deltas
     assert sol.stop_reason is SolveStop.MAX_ITERATIONS
+
+
+def test_slice_test_setting_reaches_the_crosses(monkeypatch):
+    # Each part's slice_factor reaches its crosses; without the slice test the value still
+    # matches the run with it (the pendulum has no thin slice the global test could miss).
+    import ttdp.tt.warm as warm_mod
+
+    seen = []
+    real = warm_mod.cross
+
+    def spy(fn, grid, config, **kw):
+        seen.append(config.slice_factor)
+        return real(fn, grid, config, **kw)
+
+    monkeypatch.setattr(warm_mod, "cross", spy)
+    prob = small_pendulum()
+    cfg = SMALL.replace(max_iterations=8)
+    a = solve(prob, cfg)
+    assert set(seen) == {4.0}
+    seen.clear()
+    b = solve(prob, cfg.replace(value={"slice_factor": None}, advantage={"slice_factor": None}))
+    assert seen and set(seen) == {None}
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert float((va - vb).norm() / va.norm()) < 1e-2
+    with pytest.raises(ValueError, match="slice_factor"):
+        SolverConfig(value={"slice_factor": -1.0})
+    # the flat name of the files written while it was a solver field reads into both parts
+    flat = SolverConfig.from_dict({"slice_factor": None})
+    assert flat.value.slice_factor is None and flat.advantage.slice_factor is None

@@ -36,7 +36,8 @@ LEGACY_FIELDS: dict[str, tuple[str, ...]] = {
     "retry_factor": ("warm", "retry_factor"),
 }
 """Flat fields of configurations written before composition -> their place now (``kick_rank``
-set both crosses' ``kick_rank``; ``None`` meant the cross default)."""
+and ``slice_factor`` set both crosses' fields; a ``kick_rank`` of ``None`` meant the cross
+default)."""
 # The solver sets these fields of every cross from its own (one seed stream, one dtype/device).
 _CROSS_RUN_FIELDS = ("seed", "max_batch", "dtype", "device")
 _PARTS = {"value": CrossConfig, "advantage": CrossConfig, "ttgo": TTGOConfig, "warm": WarmConfig}
@@ -180,6 +181,10 @@ class SolverConfig:
         if kick is not None:
             for part in ("value", "advantage"):
                 parts.setdefault(part, {})["kick_rank"] = kick
+        if "slice_factor" in d:  # a solver field for a while; None is a value here
+            sf = d.pop("slice_factor")
+            for part in ("value", "advantage"):
+                parts.setdefault(part, {})["slice_factor"] = sf
         unknown = sorted(set(d) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
             raise ValueError(f"solver configuration: unknown entries {unknown}")
