@@ -21,10 +21,14 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "HybridToyParams",
     "HybridToyPreset",
     "PRESETS",
@@ -96,6 +100,8 @@ class HybridToyPreset:
     Attributes:
         params: physics and reward. n_pos: points per position axis. n_speed: speed nodes.
         gamma: discount. horizon: rollout length [s]. solver: :class:`ttdp.dp.SolverConfig`.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: HybridToyParams = HybridToyParams()
@@ -104,18 +110,26 @@ class HybridToyPreset:
     gamma: float = 0.95
     horizon: float = 6.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, HybridToyPreset] = {
     "tiny": HybridToyPreset(
         n_pos=31, n_speed=6, gamma=0.95, horizon=6.0,
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=60, n_v=4,
-                            delta_max=1e-3, max_iterations=30),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10), n_v=4, delta_max=1e-3,
+            max_iterations=30,
+        ),
     ),
     "default": HybridToyPreset(
         n_pos=101, n_speed=21, gamma=0.97, horizon=8.0, params=HybridToyParams(dt=0.05),
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=100, n_v=5,
-                            delta_max=1e-4, max_iterations=150),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=100, max_sweeps=10), n_v=5, delta_max=1e-4,
+            max_iterations=150,
+        ),
     ),
 }
 
@@ -148,3 +162,9 @@ def make_problem(preset: str | HybridToyPreset = "default", **overrides: object)
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "hybrid_toy", PRESETS, make_problem, success, seed=20253,
+    description="hybrid toy: a continuous move with a discrete mode (2-D state)",
+))

@@ -24,11 +24,15 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
 from .angles import wrap_angle
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "PendulumParams",
     "PendulumPreset",
     "PRESETS",
@@ -131,6 +135,8 @@ class PendulumPreset:
         params: physics and reward. n_theta, n_omega, n_torque: grid points per axis.
         gamma: discount. horizon: rollout length for the success test [s].
         solver: :class:`ttdp.dp.SolverConfig` tuned for this size.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: PendulumParams = PendulumParams()
@@ -140,6 +146,8 @@ class PendulumPreset:
     gamma: float = 0.98
     horizon: float = 10.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, PendulumPreset] = {
@@ -152,7 +160,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.95,
         horizon=8.0,
         solver=SolverConfig(
-            eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=40, n_v=4, alpha=1.0,
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=40, max_sweeps=10), n_v=4, alpha=1.0,
             delta_max=1e-3, max_iterations=30,
         ),
     ),
@@ -164,7 +173,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.98,
         horizon=10.0,
         solver=SolverConfig(
-            eps_v=1e-4, eps_a=1e-4, max_rank_v=60, max_rank_a=80, n_v=5, alpha=1.0,
+            value=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10), n_v=5, alpha=1.0,
             delta_max=1e-4, max_iterations=200,
         ),
     ),
@@ -181,7 +191,8 @@ PRESETS: dict[str, PendulumPreset] = {
         gamma=0.999,
         horizon=20.0,
         solver=SolverConfig(
-            eps_v=1e-3, eps_a=1e-3, max_rank_v=100, max_rank_a=100, n_v=1, alpha=1.0,
+            value=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=10), n_v=1, alpha=1.0,
             delta_max=1e-5, max_iterations=1000, reward_scaling="dt",
         ),
     ),
@@ -217,3 +228,9 @@ def make_problem(preset: str | PendulumPreset = "default", **overrides: object) 
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "pendulum", PRESETS, make_problem, success, seed=20250,
+    description="torque-limited pendulum swing-up (2-D state, 1 torque)",
+))

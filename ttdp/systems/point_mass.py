@@ -22,10 +22,14 @@ import torch
 
 from ..dp.config import SolverConfig
 from ..dp.problem import Problem
+from ..tt.cross import CrossConfig
 from ..tt.grid import Axis, Grid
 from ._common import resolve_preset
+from .registry import register
+from .rollout import grid_task
 
 __all__ = [
+    "TASK",
     "PointMassParams",
     "PointMassPreset",
     "PRESETS",
@@ -114,6 +118,8 @@ class PointMassPreset:
         params: physics and reward. n_pos: grid points per position axis. n_vel: points per
         velocity axis. gamma: discount. horizon: rollout length for success [s].
         solver: :class:`ttdp.dp.SolverConfig`.
+        eval_every: periodic closed-loop evaluation every this many iterations (0: never).
+        eval_episodes: episodes of that evaluation.
     """
 
     params: PointMassParams = PointMassParams()
@@ -122,19 +128,27 @@ class PointMassPreset:
     gamma: float = 0.95
     horizon: float = 8.0
     solver: SolverConfig = field(default_factory=SolverConfig)
+    eval_every: int = 0
+    eval_episodes: int = 100
 
 
 PRESETS: dict[str, PointMassPreset] = {
     "tiny": PointMassPreset(
         n_pos=31, n_vel=9, gamma=0.95, horizon=8.0,
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=31, max_rank_a=60, n_v=4,
-                            delta_max=1e-3, max_iterations=30),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=31, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=60, max_sweeps=10), n_v=4, delta_max=1e-3,
+            max_iterations=30,
+        ),
     ),
     "default": PointMassPreset(
         n_pos=101, n_vel=21, gamma=0.97, horizon=10.0,
         params=PointMassParams(dt=0.05),
-        solver=SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=80, max_rank_a=100, n_v=5,
-                            delta_max=1e-4, max_iterations=150),
+        solver=SolverConfig(
+            value=CrossConfig(eps=1e-4, max_rank=80, max_sweeps=10),
+            advantage=CrossConfig(eps=1e-4, max_rank=100, max_sweeps=10), n_v=5, delta_max=1e-4,
+            max_iterations=150,
+        ),
     ),
 }
 
@@ -170,3 +184,10 @@ def make_problem(preset: str | PointMassPreset = "default", **overrides: object)
         project=lambda s: project(s, p),
         params=p,
     )
+
+
+TASK = register(grid_task(
+    "point_mass", PRESETS, make_problem, success, seed=20252,
+    description="point mass reaching a target around an obstacle (2-D state, 2-D velocity)",
+    keep=lambda x, pr: obstacle_depth(x, pr.params) == 0,
+))
