@@ -15,10 +15,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import torch
 
 __all__ = [
-    "Projection", "check_projection", "projection_to_json", "project_batch", "project_values"
+    "Projection", "check_projection", "projection_to_json", "project_batch", "project_values",
+    "project_array",
 ]
 
 Projection = tuple[tuple[str, float, float], ...]
@@ -112,4 +114,23 @@ def project_values(proj: Projection, x: list[float]) -> list[float]:
         elif op == "wrap" and not a <= v < a + b:
             w = (v - a) % b + a
             out[k] = w - b if w >= a + b else w
+    return out
+
+
+def project_array(proj: Projection, x: np.ndarray, order: list[int]) -> np.ndarray:
+    """The projection on a NumPy batch, columns returned in ``order``: ``(N, n)`` natural order
+    -> ``(N, n)`` new array whose column ``j`` is projected column ``order[j]``. Same values
+    as :func:`project_batch` (the wrap goes through :func:`torch.remainder` on the out-of-range
+    entries only, so the two agree bit for bit)."""
+    out = x[:, order]
+    for j, k in enumerate(order):
+        op, a, b = proj[k]
+        if op == "clamp":
+            np.clip(out[:, j], a, b, out=out[:, j])
+        elif op == "wrap":
+            col = out[:, j]
+            bad = ~((col >= a) & (col < a + b))
+            if bad.any():
+                w = _wrap_t(torch.from_numpy(col[bad]), a, b).numpy()
+                col[bad] = w
     return out

@@ -32,8 +32,9 @@ import torch
 from .._validate import check_tensor
 from ..tt.grid import Grid
 from ._batch import BatchTables, flops_per_state
+from ._cpu import CpuPlan
 from ._single import AxisLookup, SinglePath, finite_floats
-from .projection import Projection, check_projection, project_batch, project_values
+from .projection import Projection, check_projection, project_array, project_batch, project_values
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
 
@@ -116,11 +117,14 @@ class PolicyRuntime:
             self.action_matrix = self._contract_actions()
             self.action_table = self._table()
         self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
+        self._cpu: dict[torch.dtype, CpuPlan] = {}
         self._single: dict[torch.dtype, SinglePath] = {}
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
         # discrete state axes accept only their own values (no snapping to the nearest)
         self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
         self._choices = {k: set(float(v) for v in state_grid.axes[k].nodes) for k in self._discrete}
+        self._choice_arrays = {k: np.asarray(state_grid.axes[k].nodes, dtype=np.float64)
+                               for k in self._discrete}
 
     # ----- construction -------------------------------------------------------------------
     @classmethod
@@ -227,38 +231,75 @@ class PolicyRuntime:
             ``(N, m)`` actions in natural order, dtype and device of ``states``.
         """
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        cpu = states.device.type == "cpu"
+        if cpu and self.method == "exact":
+            return self._act_cpu(states)
         self.state_grid.check_discrete("states", states)
-        if states.shape[0] <= _SCALAR_MAX and states.device.type == "cpu" and (
-                self.method == "exact") and self.admissible is None:
-            # a few states: the scalar path's fixed cost is ~10x below the batch path's
-            rows = [self.act_one(r, states.dtype) for r in states.tolist()]
-            out = torch.from_numpy(np.stack(rows)) if rows else torch.empty(0, self.n_action)
-            return out.to(states.dtype)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         if self.method == "ttgo":
             return self._act_ttgo(x)
         tab = self._tables(x.device, x.dtype)
         acts = tab.table[tab.best(x)]
         if self.admissible is not None:
-            acts = self._enforce(states, x, acts, tab)
+            acts = self._enforce(states, acts, lambda rows: tab.vectors(x[rows]) @ tab.matrix,
+                                 tab.table)
         return acts
 
-    def _enforce(self, states: torch.Tensor, x: torch.Tensor, acts: torch.Tensor,
-                 tab: BatchTables) -> torch.Tensor:
-        """Rows whose action is not admissible: the best admissible action instead."""
+    def _cpu_input(self, states: torch.Tensor) -> tuple[CpuPlan, np.ndarray]:
+        """The CPU plan for ``states``' dtype and the projected states in TT order (NumPy)."""
+        dtype = torch.float64 if states.dtype == torch.float64 else torch.float32
+        arr = states.detach().numpy() if states.dtype == dtype else (
+            states.detach().to(dtype).numpy())
+        for k in self._discrete:
+            if not np.isin(arr[:, k], self._choice_arrays[k]).all():
+                self.state_grid.check_discrete("states", states)  # raises, naming the row
+        plan = self._cpu.get(dtype)
+        if plan is None:
+            plan = CpuPlan([c.to(torch.float64) for c in self.cores[: self.n_state]],
+                           self.state_grid_tt, self.action_matrix, dtype)
+            self._cpu[dtype] = plan
+        return plan, project_array(self.projection, arr, list(self.state_order))
+
+    def _act_cpu(self, states: torch.Tensor) -> torch.Tensor:
+        n = states.shape[0]
+        if n <= _SCALAR_MAX and self.admissible is None:
+            # a few states: the scalar path's fixed cost is ~10x below the batch path's
+            rows = [self.act_one(r, states.dtype) for r in states.tolist()]
+            out = torch.from_numpy(np.stack(rows)) if rows else torch.empty(0, self.n_action)
+            return out.to(states.dtype)
+        plan, x = self._cpu_input(states)
+        table = self._cpu_table(plan)
+        acts = torch.from_numpy(table[plan.best(x)])
+        if self.admissible is not None:
+            acts = self._enforce(states.to(acts.dtype), acts,
+                                 lambda rows: torch.from_numpy(plan.scores(x[rows.numpy()])),
+                                 torch.from_numpy(table))
+        return acts if acts.dtype == states.dtype else acts.to(states.dtype)
+
+    def _cpu_table(self, plan: CpuPlan) -> np.ndarray:
+        t = getattr(plan, "table", None)
+        if t is None:
+            t = plan.table = self.action_table.numpy().astype(plan.npd)
+        return t
+
+    def _enforce(self, states: torch.Tensor, acts: torch.Tensor, scores, table: torch.Tensor
+                 ) -> torch.Tensor:
+        """Rows whose action is not admissible: the best admissible action instead (rows with
+        no admissible action keep theirs, as :class:`ttdp.dp.Policy`). ``scores(rows)`` gives
+        the ``(k, P)`` scores of those rows; ``table`` the ``(P, m)`` actions."""
         ok = self.admissible(states, acts)
         if bool(ok.all()):
             return acts
         bad = (~ok).nonzero().squeeze(1)
-        p = tab.table.shape[0]
+        p = table.shape[0]
         k = bad.numel()
-        val = tab.vectors(x[bad]) @ tab.matrix  # (k, P)
-        adm = self.admissible(states[bad].repeat_interleave(p, 0), tab.table.repeat(k, 1))
+        val = scores(bad)  # (k, P)
+        adm = self.admissible(states[bad].repeat_interleave(p, 0), table.repeat(k, 1))
         adm = adm.view(k, p)
         best = val.masked_fill(~adm, -float("inf")).argmax(dim=1)
         has = adm.any(dim=1)
         acts = acts.clone()
-        acts[bad[has]] = tab.table[best[has]]
+        acts[bad[has]] = table[best[has]]
         return acts
 
     def act(self, states: Any) -> Any:
@@ -297,6 +338,11 @@ class PolicyRuntime:
         """``A(s, a)`` for every action of :attr:`action_table`: ``(N, n) -> (N, P)`` (exact
         method only; dtype and device of ``states``)."""
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        if self.method != "exact":
+            raise ValueError(f"this runtime uses method {self.method!r}; scores need 'exact'")
+        if states.device.type == "cpu":
+            plan, x = self._cpu_input(states)
+            return torch.from_numpy(plan.scores(x)).to(states.dtype)
         self.state_grid.check_discrete("states", states)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         tab = self._tables(x.device, x.dtype)

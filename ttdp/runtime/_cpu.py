@@ -1,0 +1,254 @@
+"""The CPU batch path of :class:`~ttdp.runtime.PolicyRuntime`: NumPy index work, grouped GEMMs.
+
+A state-side core contracted at per-state nodes is a batch of different ``(r,) @ (r, r')``
+products, which every gather-based kernel runs at memory speed (a slice read per state). Here
+the states of a chunk are sorted by their node on the axis (a radix sort of small integers) and
+each node's states go through one GEMM with the slice pair ``[G_i, G_{i+1}]`` ``(r, 2 r')``,
+then one lerp: a few GEMMs per axis, no slice is copied. Per chunk:
+
+1. locate every state axis (:func:`numpy.searchsorted` or the uniform formula, as
+   :meth:`ttdp.tt.Axis.locate`);
+2. read the leading axes from the table of their cores' products over all their node
+   combinations (a weighted sum of ``2^c`` rows per state, ``c`` the continuous ones);
+3. the remaining cores by the grouped GEMMs above (the rows stay in the order of the last sort;
+   one permutation at the end puts them back);
+4. when the last state axis is discrete (the pusher's face), its core was merged into the
+   action-side matrix on load, ``(n_last, r, P)``: one GEMM per value scores every action;
+   otherwise one ``(B, r_s) @ (r_s, P)`` GEMM;
+5. NumPy's argmax per row (first maximum on ties, as :func:`torch.argmax`).
+
+Measured in ``benchmarks/bench_policy.py`` (see ``benchmarks/RESULTS.md``, ``## Policy runtime``).
+GEMMs of at least :data:`_TORCH_ROWS` rows go through :func:`torch.mm` (its thread setting
+applies); smaller ones through NumPy, whose per-call cost is a few times lower.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..tt.grid import Axis, Grid
+
+__all__ = ["CpuPlan", "LEFT_BUDGET", "RIGHT_BUDGET"]
+
+#: Most elements of the leading-axes table (16 MiB in float64).
+LEFT_BUDGET = 2**21
+#: Most elements of the action-side matrix merged with a discrete last state axis.
+RIGHT_BUDGET = 2**25
+_MAX_LEFT_AXES = 3
+# Elements of the (B, P) score block of one chunk (16 MiB in float64), and the chunk bounds.
+_SCORE_BUDGET = 2**21
+_MIN_CHUNK, _MAX_CHUNK = 256, 4096
+_TORCH_ROWS = 96
+
+
+class _Locator:
+    """``(i0, w)`` of one axis for a NumPy column, the arithmetic of :meth:`Axis.locate`."""
+
+    def __init__(self, axis: Axis, dtype: np.dtype) -> None:
+        self.n = axis.n
+        self.discrete, self.periodic = axis.is_discrete, axis.periodic
+        self.uniform = axis.is_uniform
+        nodes = np.asarray(axis.nodes, dtype=np.float64)
+        if self.discrete:
+            self.sort = np.argsort(nodes, kind="stable")
+            self.sorted = nodes[self.sort].astype(dtype)
+            return
+        self.nodes = nodes.astype(dtype)
+        self.lo, self.hi = nodes[0], nodes[-1]
+        if self.periodic:
+            self.period = float(axis.period)
+            self.h = self.period / self.n
+            ext = np.append(nodes, nodes[0] + self.period).astype(dtype)
+            self.gap = ext[1:] - ext[:-1]
+        else:
+            self.h = (self.hi - self.lo) / (self.n - 1)
+            self.gap = self.nodes[1:] - self.nodes[:-1]
+
+    def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """``x``: ``(B,)`` values (discrete ones are choices, checked by the caller)."""
+        if self.discrete:
+            pos = np.searchsorted(self.sorted, x).clip(0, self.n - 1)
+            return self.sort[pos], None
+        if self.periodic:
+            if self.uniform:
+                u = np.mod((x - self.lo) / self.h, self.n)
+                i0 = np.floor(u).astype(np.intp).clip(0, self.n - 1)
+                return i0, (u - i0).clip(0.0, 1.0)
+            xr = self.lo + np.mod(x - self.lo, self.period)
+            i0 = (np.searchsorted(self.nodes, xr, side="right") - 1).clip(0, self.n - 1)
+        else:
+            xr = x.clip(self.lo, self.hi)
+            if self.uniform:
+                u = (xr - self.lo) / self.h
+                i0 = np.floor(u).astype(np.intp).clip(0, self.n - 2)
+                return i0, (u - i0).clip(0.0, 1.0)
+            i0 = (np.searchsorted(self.nodes, xr, side="right") - 1).clip(0, self.n - 2)
+        return i0, ((xr - self.nodes[i0]) / self.gap[i0]).clip(0.0, 1.0)
+
+
+def _mm(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    if a.shape[0] >= _TORCH_ROWS:
+        torch.mm(torch.from_numpy(a), torch.from_numpy(b), out=torch.from_numpy(out))
+    else:
+        np.matmul(a, b, out=out)
+
+
+def _n_left(cores: list[torch.Tensor]) -> int:
+    k, size = 1, cores[0].shape[1]
+    while k < min(len(cores), _MAX_LEFT_AXES):
+        nxt = size * cores[k].shape[1]
+        if nxt * cores[k].shape[2] > LEFT_BUDGET:
+            break
+        k, size = k + 1, nxt
+    return k
+
+
+class CpuPlan:
+    """Tables of one dtype for the CPU batch path.
+
+    Args:
+        cores: state-side cores in TT order, float64 ``(r, n, r')``.
+        grid: the state grid in TT order.
+        matrix: ``(r_s, P)`` action-side matrix (float64).
+        dtype: ``torch.float64`` or ``torch.float32``.
+    """
+
+    def __init__(self, cores: list[torch.Tensor], grid: Grid, matrix: torch.Tensor,
+                 dtype: torch.dtype) -> None:
+        npd = np.dtype(np.float32 if dtype == torch.float32 else np.float64)
+        self.npd, self.n_actions = npd, int(matrix.shape[1])
+        self.locators = [_Locator(a, npd) for a in grid.axes]
+        ns = len(cores)
+        # a discrete last axis (with more axes before it) is merged into the action side
+        last = grid.axes[-1]
+        self.merged = (ns > 1 and last.is_discrete
+                       and last.n * cores[-1].shape[0] * matrix.shape[1] <= RIGHT_BUDGET)
+        body = cores[:-1] if self.merged else cores
+        k = _n_left(body)
+        left = cores[0][0]
+        for c in cores[1:k]:
+            left = torch.einsum("ar,rbs->abs", left, c).reshape(-1, c.shape[2])
+        self.n_left, self.sizes = k, [c.shape[1] for c in cores[:k]]
+        self.left = np.ascontiguousarray(left.numpy().astype(npd))
+        self._left_t = torch.from_numpy(self.left)
+        self.stages = []  # (TT axis, slices (n, r or 2 r, r'))
+        for j in range(k, len(body)):
+            perm = cores[j].permute(1, 0, 2)  # (n, r, r')
+            if not grid.axes[j].is_discrete:
+                # slice i above its partner i + 1 (0 after the last: periodic axes wrap)
+                nxt = (torch.arange(perm.shape[0]) + 1) % perm.shape[0]
+                perm = torch.cat([perm, perm[nxt]], dim=1)  # (n, 2 r, r')
+            self.stages.append((j, np.ascontiguousarray(perm.numpy().astype(npd))))
+        if self.merged:
+            right = torch.einsum("rfs,sp->frp", cores[-1], matrix)  # (n_last, r, P)
+            self.right = np.ascontiguousarray(right.numpy().astype(npd))
+        else:
+            self.matrix = np.ascontiguousarray(matrix.numpy().astype(npd))
+        p = self.n_actions
+        self.chunk = max(_MIN_CHUNK, min(_MAX_CHUNK, _SCORE_BUDGET // p))
+
+    # ----- stages --------------------------------------------------------------------------
+    def _leading(self, i0: list, w: list) -> np.ndarray:
+        n = i0[0].shape[0]
+        idx = np.zeros((n, 1), dtype=np.intp)
+        wts = None
+        for j in range(self.n_left):
+            a = i0[j][:, None]
+            if w[j] is None:
+                cand = a
+            else:
+                nb = self.locators[j].n
+                cand = np.concatenate([a, (a + 1) % nb], 1)
+                wj = w[j][:, None]
+                pair = np.concatenate([1.0 - wj, wj], 1)
+                wts = pair if wts is None else (wts[:, :, None] * pair[:, None, :]).reshape(n, -1)
+            idx = (idx[:, :, None] * self.sizes[j] + cand[:, None, :]).reshape(n, -1)
+        if wts is None:
+            return self.left[idx[:, 0]]
+        # a fused gather and weighted sum: 3-5x faster than NumPy's gather then einsum
+        out = F.embedding_bag(torch.from_numpy(idx), self._left_t, mode="sum",
+                              per_sample_weights=torch.from_numpy(wts.astype(self.npd)))
+        return out.numpy()
+
+    def _core(self, v: np.ndarray, slices: np.ndarray, key: np.ndarray, n: int,
+              w: np.ndarray | None) -> np.ndarray:
+        """Rows sorted by ``key`` (node ``key % n``): ``v[b] @ ((1 - w[b]) G[i] + w[b] G[i+1])``,
+        as ``[(1 - w) v, w v] @ [G_i; G_{i+1}]`` (the weights on the ``r`` inputs, not on the
+        ``r'`` outputs: no lerp pass after the GEMM)."""
+        if w is not None:
+            r = v.shape[1]
+            vw = np.empty((v.shape[0], 2 * r), dtype=self.npd)
+            np.multiply(v, w[:, None], out=vw[:, r:])
+            np.subtract(v, vw[:, r:], out=vw[:, :r])
+            v = vw
+        u = np.empty((v.shape[0], slices.shape[2]), dtype=self.npd)
+        s = 0
+        for k, e in _groups(key):
+            _mm(v[s:e], slices[k % n], u[s:e])
+            s = e
+        return u
+
+    def _run(self, x: np.ndarray, want_scores: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(B, n)`` projected states (TT order) -> (argmax ``(B,)`` or scores ``(B, P)``, in
+        the row order ``rows``; ``rows``)."""
+        i0, w = zip(*(loc.locate(x[:, j]) for j, loc in enumerate(self.locators)), strict=True)
+        v = self._leading(list(i0), list(w))
+        b = x.shape[0]
+        rows = np.arange(b)
+        nf = self.right.shape[0] if self.merged else 1
+        for t, (j, slices) in enumerate(self.stages):
+            n = slices.shape[0]
+            key = i0[j][rows]
+            if self.merged and t == len(self.stages) - 1:
+                # sorted by (last value, node): the final GEMMs then read contiguous rows
+                key = i0[-1][rows] * n + key
+            order = np.argsort(key.astype(np.int16 if n * nf < 2**15 else np.intp),
+                               kind="stable")
+            rows, v = rows[order], v[order]
+            wj = None if w[j] is None else w[j][rows].astype(self.npd, copy=False)
+            v = self._core(v, slices, key[order], n, wj)
+        scores = np.empty((b, self.n_actions), dtype=self.npd)
+        if not self.merged:
+            _mm(np.ascontiguousarray(v), self.matrix, scores)
+            return (scores if want_scores else scores.argmax(1)), rows
+        key = i0[-1][rows]
+        if not self.stages:
+            order = np.argsort(key.astype(np.int16), kind="stable")
+            rows, v, key = rows[order], v[order], key[order]
+        best = None if want_scores else np.empty(b, dtype=np.intp)
+        s = 0
+        for k, e in _groups(key):
+            _mm(v[s:e], self.right[k], scores[s:e])
+            if best is not None:  # while the block is in cache
+                best[s:e] = scores[s:e].argmax(1)
+            s = e
+        return (scores if want_scores else best), rows
+
+    # ----- entry points --------------------------------------------------------------------
+    def best(self, x: np.ndarray) -> np.ndarray:
+        """``(N, n)`` projected states in TT order (dtype of the plan) -> ``(N,)`` flat argmax
+        indices (intp; the first maximum on ties)."""
+        out = np.empty(x.shape[0], dtype=np.intp)
+        for s in range(0, x.shape[0], self.chunk):
+            idx, rows = self._run(x[s : s + self.chunk], False)
+            out[s + rows] = idx
+        return out
+
+    def scores(self, x: np.ndarray) -> np.ndarray:
+        """``(N, n)`` projected states in TT order -> ``(N, P)`` ``A(s, a)`` for every action."""
+        out = np.empty((x.shape[0], self.n_actions), dtype=self.npd)
+        for s in range(0, x.shape[0], self.chunk):
+            scores, rows = self._run(x[s : s + self.chunk], True)
+            out[s + rows] = scores
+        return out
+
+
+def _groups(key: np.ndarray) -> list[tuple[int, int]]:
+    """Sorted ``key`` -> ``(value, end)`` of each run of equal values."""
+    if key.shape[0] == 0:
+        return []
+    cut = np.flatnonzero(key[1:] != key[:-1]) + 1
+    ends = np.append(cut, key.shape[0])
+    return list(zip(key[ends - 1].tolist(), ends.tolist(), strict=True))
