@@ -12,11 +12,17 @@ import torch
 from rt_helpers import PROJECTION, project_torch, random_states, reference_actions, solution
 
 from ttdp.cli import main
-from ttdp.deploy import load_runtime
+from ttdp.deploy import load_policy_file, load_runtime
 from ttdp.dp import Policy
 from ttdp.optim import EXACT
-from ttdp.runs import load_policy
-from ttdp.runtime import PolicyRuntime, config_hash, export_solution, read_policy_file
+from ttdp.runs import load_policy, read_run
+from ttdp.runtime import (
+    PolicyFileError,
+    PolicyRuntime,
+    config_hash,
+    export_solution,
+    read_policy_file,
+)
 from ttdp.runtime.projection import check_projection, project_batch, project_values
 from ttdp.systems.pusher_slider import AUTHORS_CODE, PAPER, project, projection_spec
 
@@ -168,6 +174,95 @@ def test_pusher_policy_file_matches_exact_policy(pusher_run, tmp_path):
     mem, _ = load_runtime(pusher_run)
     adm = Policy(pol.solution, ttgo=EXACT, project=pol.project, admissible=pol.admissible)
     assert torch.equal(mem.act(x[:500]), adm.act(x[:500]))
+
+
+def edge_states(n: int, seed: int) -> torch.Tensor:
+    """Pusher states, the first half within 2 mm of a side of the block domain (corners
+    included), the rest anywhere in it (pusher coordinates inside the grid)."""
+    x = pusher_states(n, seed)
+    x[:, 3] = x[:, 3].clamp(-0.1, -0.065)
+    x[:, 4] = x[:, 4].clamp(-0.06, 0.06)
+    x[:, :2] = x[:, :2].clamp(-0.5, 0.5)
+    g = torch.Generator().manual_seed(seed + 1)
+    h = n // 2
+    side = torch.randint(0, 4, (h,), generator=g)
+    edge = 0.5 - 0.002 * torch.rand(h, generator=g, dtype=torch.float64)
+    sx, sy = x[:h, 0], x[:h, 1]
+    x[:h, 0] = torch.where(side == 0, edge, torch.where(side == 1, -edge, sx))
+    x[:h, 1] = torch.where(side == 2, edge, torch.where(side == 3, -edge, sy))
+    corner = torch.rand(h, generator=g) < 0.2  # both coordinates at the edge
+    x[:h, 1] = torch.where(corner & (side < 2), torch.sign(sy) * edge, x[:h, 1])
+    return x
+
+
+def test_policy_file_enforces_the_domain_constraint(pusher_run, tmp_path):
+    """The exported file, loaded with ttdp.deploy.load_policy_file, equals the in-process
+    Policy(..., ttgo=EXACT, admissible=problem.admissible) on 10,000 random states, half of
+    them within 2 mm of the domain edge; PolicyRuntime.load alone declares the constraint but
+    does not enforce it (and differs there)."""
+    f = tmp_path / "policy.ttdp"
+    assert main(["export", str(pusher_run), "--out", str(f)]) == 0
+    problem = read_run(pusher_run).preset.problem()
+    sol = load_policy(pusher_run)[0].solution
+    rt = load_policy_file(f)
+    assert rt.domain["system"] == "pusher_slider" and rt.domain_enforced
+    assert rt.describe()["domain_constraint"] == "enforced"
+    x = edge_states(10_000, seed=21)
+    want = Policy(sol, ttgo=EXACT, project=problem.project,
+                  admissible=problem.admissible).act(x)
+    got = rt.act(x)
+    assert torch.equal(got, want)
+    assert bool(problem.admissible(x, got).all())
+    one = torch.stack([rt.act(s) for s in x[:200]])
+    assert torch.equal(one, got[:200])
+    np.testing.assert_array_equal(rt.act(x[:200].numpy()), got[:200].numpy())
+    plain = PolicyRuntime.load(f)
+    assert not plain.domain_enforced
+    assert plain.describe()["domain_constraint"] == "declared, not enforced"
+    free = plain.act(x)
+    moved = (free != got).any(dim=1)
+    assert bool(moved.any()), "the set-up must hit the constraint"
+    assert not bool(problem.admissible(x[moved], free[moved]).any())
+    assert torch.equal(free, Policy(sol, ttgo=EXACT, project=problem.project).act(x))
+    # the TTGO method enforces it as Policy does with TTGO
+    ttgo = PolicyRuntime.load(f, method="ttgo", admissible=problem.admissible)
+    xs = x[:3000]
+    assert torch.equal(ttgo.act(xs), Policy(sol, project=problem.project,
+                                            admissible=problem.admissible).act(xs))
+
+
+def _with_meta(f, tmp_path, change) -> object:
+    import json
+    import struct
+
+    raw = f.read_bytes()
+    (h,) = struct.unpack("<Q", raw[:8])
+    header = json.loads(raw[8 : 8 + h])
+    meta = json.loads(header["__metadata__"]["ttdp"])
+    change(meta)
+    header["__metadata__"]["ttdp"] = json.dumps(meta)
+    hb = json.dumps(header).encode()
+    g = tmp_path / "changed.ttdp"
+    g.write_bytes(struct.pack("<Q", len(hb)) + hb + raw[8 + h :])
+    return g
+
+
+@pytest.mark.parametrize("change", ["system", "params"])
+def test_a_domain_entry_that_does_not_rebuild_is_refused(pusher_run, tmp_path, change):
+    f = tmp_path / "policy.ttdp"
+    assert main(["export", str(pusher_run), "--out", str(f)]) == 0
+
+    def edit(meta):
+        if change == "system":
+            meta["domain"]["system"] = "cartpole"
+        else:
+            meta["domain"]["params"]["s_x_bounds"] = [-0.4, 0.4]
+
+    g = _with_meta(f, tmp_path, edit)
+    with pytest.raises(PolicyFileError, match="not a valid ttdp policy file") as e:
+        load_policy_file(g)
+    assert "\n" not in str(e.value)
+    assert PolicyRuntime.load(g).domain is not None  # the runtime alone still reads it
 
 
 def test_runtime_domain_constraint_equals_policy_and_keeps_the_block_in(pusher_run):

@@ -2,7 +2,8 @@
 
 The file holds what acting needs and nothing else: the advantage TT's cores, the state and
 action grids (natural order) with the TT variable orders, the state projection, the TTGO
-settings (used only by the fallback method) and, for provenance, a SHA-256 of the training
+settings (used only by the fallback method), optionally the problem's domain constraint as
+data (``"domain"``, see :func:`export_solution`) and, for provenance, a SHA-256 of the training
 configuration, the problem's fingerprint, iterations and stop reason.
 """
 
@@ -34,7 +35,8 @@ def config_hash(config: Any) -> str:
 
 
 def export_solution(solution: Any, path: PathLike, *, projection: Any = None,
-                    dtype: torch.dtype | None = None, source: dict | None = None) -> int:
+                    dtype: torch.dtype | None = None, source: dict | None = None,
+                    domain: dict | None = None) -> int:
     """Write the policy of a :class:`ttdp.dp.Solution` to ``path`` (atomically).
 
     Args:
@@ -44,6 +46,10 @@ def export_solution(solution: Any, path: PathLike, *, projection: Any = None,
             ``None``: none.
         dtype: store the cores as ``torch.float64`` or ``torch.float32`` (default: as trained).
         source: extra JSON-able provenance (e.g. the preset name).
+        domain: the domain constraint as JSON-able data, for a loader that can rebuild it
+            (``ttdp.deploy.load_policy_file`` for the pushing task: the system's name and
+            model parameters). The runtime alone cannot evaluate it (it needs the model); it
+            records it (:attr:`PolicyRuntime.domain`) and says whether it is enforced.
 
     Returns:
         The file size in bytes.
@@ -71,12 +77,21 @@ def export_solution(solution: Any, path: PathLike, *, projection: Any = None,
         "dtype": str(dtype).replace("torch.", ""),
         "source": dict(source or {}),
     }
+    if domain is not None:
+        if not isinstance(domain, dict):
+            raise TypeError(f"argument 'domain': expected a dict or None, got "
+                            f"{type(domain).__name__}")
+        meta["domain"] = json.loads(json.dumps(domain))
     tensors = {f"core.{k}": c.to(dtype) for k, c in enumerate(solution.A.cores)}
     return write_policy_file(path, meta, tensors)
 
 
-def runtime_from_file(path: PathLike, *, method: str = "auto") -> PolicyRuntime:
+def runtime_from_file(path: PathLike, *, method: str = "auto",
+                      admissible: Any = None) -> PolicyRuntime:
     """A :class:`PolicyRuntime` from a policy file (no solver, no pickle).
+
+    ``admissible``: the domain constraint to enforce (see :class:`PolicyRuntime`); a file's
+    ``"domain"`` entry is data for a loader that can rebuild it (``ttdp.deploy``).
 
     Raises:
         PolicyFileError: (one line) missing, corrupt, foreign or inconsistent file.
@@ -98,7 +113,8 @@ def runtime_from_file(path: PathLike, *, method: str = "auto") -> PolicyRuntime:
             names = {f.name for f in dataclasses.fields(TTGOConfig)}
             ttgo = TTGOConfig(**{k: v for k, v in m["ttgo"].items() if k in names})
         return PolicyRuntime(cores, sg, ag, tuple(m["state_order"]), tuple(m["action_order"]),
-                             projection=m.get("projection"), meta=m, method=method, ttgo=ttgo)
+                             projection=m.get("projection"), meta=m, method=method, ttgo=ttgo,
+                             admissible=admissible)
     except (KeyError, ValueError, TypeError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise PolicyFileError(f"'{os.fspath(path)}' is not a valid ttdp policy file: "

@@ -67,9 +67,11 @@ class PolicyRuntime:
         admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool``
             (natural order, unprojected states), e.g. :meth:`ttdp.dp.Problem.admissible`: a
             state whose best action is not admissible gets its best admissible one, from the
-            same exact scores (as :class:`ttdp.dp.Policy` with ``admissible``). The file does
-            not carry it (it needs the model); the caller supplies it. Calls then go through
-            the batch path (the check is a batched model call); exact method only.
+            same exact scores (as :class:`ttdp.dp.Policy` with ``admissible``; with TTGO the
+            scores of those states' every action are evaluated from the TT). A policy file
+            carries it only as data (:attr:`domain`: it needs the model);
+            ``ttdp.deploy.load_policy_file`` rebuilds it. Calls then go through the batch path
+            (the check is a batched model call).
     """
 
     def __init__(self, cores: list[torch.Tensor], state_grid: Grid, action_grid: Grid,
@@ -128,15 +130,22 @@ class PolicyRuntime:
 
     # ----- construction -------------------------------------------------------------------
     @classmethod
-    def load(cls, path: PathLike, *, method: str = "auto") -> PolicyRuntime:
+    def load(cls, path: PathLike, *, method: str = "auto",
+             admissible: Any = None) -> PolicyRuntime:
         """Read a ``.ttdp`` policy file (see :mod:`ttdp.runtime.fileformat`).
+
+        A file may declare a domain constraint (:attr:`domain`, e.g. the pushing task's: no
+        action whose step leaves the block domain). Evaluating it needs the system's model,
+        which this layer does not import: pass ``admissible``, or load with
+        ``ttdp.deploy.load_policy_file``, which rebuilds it from the file. Without either the
+        runtime acts unconstrained and :attr:`domain_enforced` is False.
 
         Raises:
             PolicyFileError: (one line) missing, corrupt or foreign file.
         """
         from .export import runtime_from_file
 
-        return runtime_from_file(path, method=method)
+        return runtime_from_file(path, method=method, admissible=admissible)
 
     @classmethod
     def from_solution(cls, solution: Any, *, projection: Any = None,
@@ -176,9 +185,23 @@ class PolicyRuntime:
     def n_action(self) -> int:
         return self.action_grid.d
 
+    @property
+    def domain(self) -> dict | None:
+        """The domain constraint the policy file declares (JSON data), or None."""
+        d = self.meta.get("domain")
+        return d if isinstance(d, dict) else None
+
+    @property
+    def domain_enforced(self) -> bool:
+        """True when actions are restricted by an ``admissible`` rule."""
+        return self.admissible is not None
+
     def describe(self) -> dict[str, Any]:
-        """Method, sizes and ranks (for reports)."""
-        return {"method": self.method, "state_grid": list(self.state_grid.shape),
+        """Method, sizes, ranks and the domain constraint's state (for reports)."""
+        dom = ("enforced" if self.admissible is not None else
+               "declared, not enforced" if self.domain is not None else "none")
+        return {"method": self.method, "domain_constraint": dom,
+                "state_grid": list(self.state_grid.shape),
                 "action_grid": list(self.action_grid.shape), "action_combinations":
                 self.n_actions, "rank_at_split": self.rank,
                 "ranks": [1] + [int(c.shape[2]) for c in self.cores],
@@ -237,7 +260,12 @@ class PolicyRuntime:
         self.state_grid.check_discrete("states", states)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         if self.method == "ttgo":
-            return self._act_ttgo(x)
+            acts = self._act_ttgo(x)
+            if self.admissible is not None:
+                table = self._table().to(device=x.device, dtype=x.dtype)
+                acts = self._enforce(states, acts, lambda rows: self._eval_all(x[rows], table),
+                                     table)
+            return acts
         tab = self._tables(x.device, x.dtype)
         acts = tab.table[tab.best(x)]
         if self.admissible is not None:
@@ -359,6 +387,18 @@ class PolicyRuntime:
                             self.action_matrix, self.action_table, device, dtype)
             self._batch[key] = t
         return t
+
+    def _eval_all(self, x: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+        """``(k, n)`` projected states (TT order), ``(P, m)`` actions -> ``(k, P)`` TT values."""
+        from ..tt.evaluate import eval_points
+        from ..tt.tensor import TT
+
+        k, p = x.shape[0], table.shape[0]
+        tt = TT([c.to(device=x.device, dtype=x.dtype) for c in self.cores],
+                self.state_grid_tt + self.action_grid_tt)
+        acts = table[:, list(self.action_order)]
+        pts = torch.cat([x.repeat_interleave(p, 0), acts.repeat(k, 1)], dim=1)
+        return eval_points(tt, pts, out_of_range="clamp").view(k, p)
 
     def _act_ttgo(self, x: torch.Tensor) -> torch.Tensor:
         from ..optim import argmax, prepare
