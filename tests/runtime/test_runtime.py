@@ -341,3 +341,39 @@ def test_admissible_must_be_callable(synth):
     sol, _ = synth
     with pytest.raises(TypeError, match="admissible"):
         PolicyRuntime.from_solution(sol, projection=PROJECTION, admissible=3)
+
+
+def test_factored_one_state_path_and_the_torch_batch_path(monkeypatch):
+    """The one-state path's factored action side (used on large action grids) and the torch
+    batch path (non-CPU devices) give the reference's actions."""
+    from ttdp.runtime import runtime as rt_mod
+    from ttdp.runtime.projection import project_batch as proj
+
+    sol = solution(seed=5, ranks=(4, 5, 3, 6, 4, 3))
+    monkeypatch.setattr(rt_mod, "SINGLE_DENSE_BYTES", 0)
+    rt = PolicyRuntime.from_solution(sol, projection=PROJECTION)
+    assert rt._single_path(torch.float64).matrix is None  # factored
+    x = random_states(1500, seed=12)
+    ref = reference_actions(sol, x, project_torch)
+    single = np.stack([rt.act(s.numpy()) for s in x])
+    np.testing.assert_array_equal(single, ref)
+    tab = rt._tables(torch.device("cpu"), torch.float64)
+    xp = proj(rt.projection, x)[:, list(rt.state_order)]
+    np.testing.assert_array_equal(tab.table[tab.best(xp)].numpy(), ref)
+    np.testing.assert_array_equal(rt.act(x).numpy(), ref)
+
+
+def test_cost_model_picks_the_method():
+    from ttdp.runtime.cost import choose, predict
+
+    pred = predict([1, 10, 10, 4, 1], [20, 30, 11, 4], 2, single_elements=1000,
+                   batch_macs=2000)
+    assert pred["exact_1"] < pred["ttgo_1"]
+    assert choose(pred, 440, 2**24)[0] == "exact"
+    assert choose(pred, 2**25, 2**24)[0] == "ttgo"
+    slow = dict(pred, exact_1=1.0)
+    assert choose(slow, 440, 2**24)[0] == "ttgo"
+    rt = PolicyRuntime.from_solution(solution())
+    assert rt.method == "exact" and "predicted" in rt.describe()["method_reason"]
+    assert PolicyRuntime.from_solution(solution(), method="ttgo").method_reason == (
+        "method 'ttgo' requested")

@@ -37,9 +37,13 @@ LEFT_BUDGET = 2**21
 #: Most elements of the action-side matrix merged with a discrete last state axis.
 RIGHT_BUDGET = 2**25
 _MAX_LEFT_AXES = 3
-# Elements of the (B, P) score block of one chunk (16 MiB in float64), and the chunk bounds.
+# Elements of one block of scores (the final GEMMs run in blocks of rows, 16 MiB in float64:
+# in cache for the argmax), and the block bounds.
 _SCORE_BUDGET = 2**21
-_MIN_CHUNK, _MAX_CHUNK = 256, 4096
+_MIN_CHUNK, _MAX_CHUNK = 64, 1024
+# States per pass through the state-side cores: the more states share a node, the more each
+# slice read from memory is reused (on 200-node axes, slices do not fit in cache).
+_STATE_CHUNK = 16384
 _TORCH_ROWS = 96
 
 
@@ -209,38 +213,51 @@ class CpuPlan:
             rows, v = rows[order], v[order]
             wj = None if w[j] is None else w[j][rows].astype(self.npd, copy=False)
             v = self._core(v, slices, key[order], n, wj)
-        scores = np.empty((b, self.n_actions), dtype=self.npd)
         if not self.merged:
-            _mm(np.ascontiguousarray(v), self.matrix, scores)
-            return (scores if want_scores else scores.argmax(1)), rows
+            return self._final(np.ascontiguousarray(v), [(None, b)], want_scores), rows
         key = i0[-1][rows]
         if not self.stages:
             order = np.argsort(key.astype(np.int16), kind="stable")
             rows, v, key = rows[order], v[order], key[order]
-        best = None if want_scores else np.empty(b, dtype=np.intp)
+        return self._final(v, _groups(key), want_scores), rows
+
+    def _final(self, v: np.ndarray, groups: list[tuple[int | None, int]],
+               want_scores: bool) -> np.ndarray:
+        """Scores (or their argmax) of rows ``v`` ``(B, r)``, grouped by the merged last axis
+        value (``None``: the plain matrix), in blocks of :attr:`chunk` rows: the block of
+        scores stays in cache for the argmax, the matrix is read once per block."""
+        b = v.shape[0]
+        out = (np.empty((b, self.n_actions), dtype=self.npd) if want_scores
+               else np.empty(b, dtype=np.intp))
+        block = None if want_scores else np.empty((self.chunk, self.n_actions), dtype=self.npd)
         s = 0
-        for k, e in _groups(key):
-            _mm(v[s:e], self.right[k], scores[s:e])
-            if best is not None:  # while the block is in cache
-                best[s:e] = scores[s:e].argmax(1)
+        for k, e in groups:
+            mat = self.matrix if k is None else self.right[k]
+            for lo in range(s, e, self.chunk):
+                hi = min(lo + self.chunk, e)
+                if want_scores:
+                    _mm(v[lo:hi], mat, out[lo:hi])
+                else:
+                    _mm(v[lo:hi], mat, block[: hi - lo])
+                    out[lo:hi] = block[: hi - lo].argmax(1)
             s = e
-        return (scores if want_scores else best), rows
+        return out
 
     # ----- entry points --------------------------------------------------------------------
     def best(self, x: np.ndarray) -> np.ndarray:
         """``(N, n)`` projected states in TT order (dtype of the plan) -> ``(N,)`` flat argmax
         indices (intp; the first maximum on ties)."""
         out = np.empty(x.shape[0], dtype=np.intp)
-        for s in range(0, x.shape[0], self.chunk):
-            idx, rows = self._run(x[s : s + self.chunk], False)
+        for s in range(0, x.shape[0], _STATE_CHUNK):
+            idx, rows = self._run(x[s : s + _STATE_CHUNK], False)
             out[s + rows] = idx
         return out
 
     def scores(self, x: np.ndarray) -> np.ndarray:
         """``(N, n)`` projected states in TT order -> ``(N, P)`` ``A(s, a)`` for every action."""
         out = np.empty((x.shape[0], self.n_actions), dtype=self.npd)
-        for s in range(0, x.shape[0], self.chunk):
-            scores, rows = self._run(x[s : s + self.chunk], True)
+        for s in range(0, x.shape[0], _STATE_CHUNK):
+            scores, rows = self._run(x[s : s + _STATE_CHUNK], True)
             out[s + rows] = scores
         return out
 

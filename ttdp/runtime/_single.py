@@ -64,12 +64,17 @@ class SinglePath:
     Args:
         cores: state-side cores in TT order, NumPy ``(r, n, r')`` each.
         lookups: one :class:`AxisLookup` per state TT axis.
-        action_matrix: ``(r_s, P)`` contraction of the action cores over the action grid.
+        action_matrix: ``(r_s, P)`` contraction of the action cores over the action grid, or
+            the factored form ``(first, rest)``: the first action core ``(r_s, n_1, r_1)`` and
+            the contraction of the others ``(r_1, P / n_1)``. One call reads the whole matrix:
+            on large action grids (the paper's: 10,000 actions at rank 100, 8 MB in float64)
+            that is memory-bound, and the factored form reads about half as much.
         action_table: ``(P, m)`` action values (natural order) of each flat action index.
     """
 
     def __init__(self, cores: list[np.ndarray], lookups: list[AxisLookup],
-                 action_matrix: np.ndarray, action_table: np.ndarray) -> None:
+                 action_matrix: np.ndarray | tuple[np.ndarray, np.ndarray],
+                 action_table: np.ndarray) -> None:
         self.lookups = lookups
         self.first = np.ascontiguousarray(cores[0][0])  # (n_1, r_1)
         self.perm, self.pair, self.u, self.lo, self.hi, self.out = [], [], [], [], [], []
@@ -85,9 +90,21 @@ class SinglePath:
             self.hi.append(u[rr:])
             self.out.append(np.empty(rr, dtype=c.dtype))
         self.v0 = np.empty(self.first.shape[1], dtype=self.first.dtype)
-        self.matrix = np.ascontiguousarray(action_matrix)
         self.table = np.ascontiguousarray(action_table)
-        self.scores = np.empty(self.matrix.shape[1], dtype=self.matrix.dtype)
+        p = self.table.shape[0]
+        if isinstance(action_matrix, tuple):
+            first, rest = action_matrix
+            n1, r1 = first.shape[1], first.shape[2]
+            self.first_action = np.ascontiguousarray(first.reshape(first.shape[0], n1 * r1))
+            self.rest = np.ascontiguousarray(rest)
+            self.u1 = np.empty(n1 * r1, dtype=first.dtype)
+            self.u1m = self.u1.reshape(n1, r1)
+            self.scores2 = np.empty((n1, rest.shape[1]), dtype=first.dtype)
+            self.scores = self.scores2.reshape(p)
+            self.matrix = None
+        else:
+            self.matrix = np.ascontiguousarray(action_matrix)
+            self.scores = np.empty(p, dtype=self.matrix.dtype)
 
     def best(self, x: list[float]) -> int:
         """Flat action index of the argmax for one projected state (TT order, Python floats)."""
@@ -110,7 +127,11 @@ class SinglePath:
             np.subtract(self.hi[k], self.lo[k], out=v)
             v *= w
             v += self.lo[k]
-        np.dot(v, self.matrix, out=self.scores)
+        if self.matrix is not None:
+            np.dot(v, self.matrix, out=self.scores)
+        else:
+            np.dot(v, self.first_action, out=self.u1)
+            np.dot(self.u1m, self.rest, out=self.scores2)
         return int(self.scores.argmax())
 
 

@@ -9,16 +9,16 @@ exact on discrete axes, as :func:`ttdp.tt.eval_points`) into a row vector ``v``,
 argmax of ``v @ M``: an exact enumeration of every action on the grid, the same answer as
 :class:`ttdp.dp.Policy` with the brute-force :data:`ttdp.optim.EXACT` setting.
 
-Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. It costs ``r_s P``
-multiply-adds per state in one dense product (525,000 on the paper's 50 x 50 x 4 action grid at
-rank 50; 19,000 on the ``quick`` grid). Measured in ``benchmarks/bench_policy.py`` (1 thread):
-for one state it was 5-25x faster than TTGO (``Policy.act``) on both grids, since TTGO's search
-costs more operator dispatch than the whole product; for batches on the paper-size grid TTGO was
-up to 2x faster (float64; equal in float32), but found the best action for only 81 % of the
-states. Exactness was chosen
-over that batch speed. Larger action grids (``r_s P > EXACT_LIMIT``) fall back to TTGO
-(:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact: ``method``
-says which is in use.
+Method (``method="auto"``): the cost model of :mod:`ttdp.runtime.cost` predicts the seconds of
+exact enumeration and of TTGO from the TT's shape; exact enumeration is taken when its
+action-side matrix fits (``r_s * P <= EXACT_LIMIT``) and it is predicted no slower than TTGO for
+one state. Measured in ``benchmarks/bench_policy.py`` (1 thread): for one state it was 7-40x
+faster than TTGO (``Policy.act``) on the ``quick`` grid and on a paper-size one (50 x 50 x 4
+actions, rank 100), since TTGO's search costs more operator dispatch than the whole product;
+for 1,000 states on the paper-size grid the two cost about the same, and TTGO was not optimal
+on every state. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
+policy's TTGO settings), which is not exact: :attr:`method` and :attr:`method_reason` say which
+is in use and why.
 """
 
 from __future__ import annotations
@@ -34,12 +34,16 @@ from ..tt.grid import Grid
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
 from ._single import AxisLookup, SinglePath, finite_floats
+from .cost import choose, predict
 from .projection import Projection, check_projection, project_array, project_batch, project_values
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
 
 #: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
 EXACT_LIMIT = 2**24
+#: Float64 bytes of the action-side matrix above which the one-state path may use its
+#: factored form (about the per-core L2 cache).
+SINGLE_DENSE_BYTES = 2**21
 _METHODS = ("auto", "exact", "ttgo")
 # Batches up to this size go through the scalar path, one state at a time.
 _SCALAR_MAX = 4
@@ -111,11 +115,13 @@ class PolicyRuntime:
         self._action_inv = inv
         self.rank = int(self.cores[ns].shape[0])
         self.n_actions = int(np.prod(self.action_grid_tt.shape))
-        if method == "auto":
-            method = "exact" if self.rank * self.n_actions <= EXACT_LIMIT else "ttgo"
-        self.method = method
+        self.predicted = self._predict(torch.finfo(self.cores[0].dtype).bits // 8,
+                                       getattr(ttgo, "k", 10))
+        auto, why = choose(self.predicted, self.rank * self.n_actions, EXACT_LIMIT)
+        self.method_reason = why if method == "auto" else f"method {method!r} requested"
+        self.method = auto if method == "auto" else method
         self._ttgo_config, self._ttgo = ttgo, {}
-        if method == "exact":
+        if self.method == "exact":
             self.action_matrix = self._contract_actions()
             self.action_table = self._table()
         self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
@@ -200,7 +206,8 @@ class PolicyRuntime:
         """Method, sizes, ranks and the domain constraint's state (for reports)."""
         dom = ("enforced" if self.admissible is not None else
                "declared, not enforced" if self.domain is not None else "none")
-        return {"method": self.method, "domain_constraint": dom,
+        return {"method": self.method, "method_reason": self.method_reason,
+                "predicted_seconds": dict(self.predicted), "domain_constraint": dom,
                 "state_grid": list(self.state_grid.shape),
                 "action_grid": list(self.action_grid.shape), "action_combinations":
                 self.n_actions, "rank_at_split": self.rank,
@@ -214,10 +221,53 @@ class PolicyRuntime:
         if sp is None:
             npd = np.float32 if dtype == torch.float32 else np.float64
             cores = [c.numpy().astype(npd) for c in self.cores[: self.n_state]]
-            sp = SinglePath(cores, self._lookups, self.action_matrix.numpy().astype(npd),
-                            self.action_table.numpy().astype(npd))
+            mat = self._single_matrix()
+            mat = (tuple(m.numpy().astype(npd) for m in mat) if isinstance(mat, tuple)
+                   else mat.numpy().astype(npd))
+            sp = SinglePath(cores, self._lookups, mat, self.action_table.numpy().astype(npd))
             self._single[dtype] = sp
         return sp
+
+    def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
+        ns, cores = self.n_state, self.cores
+        ranks = [1] + [int(c.shape[2]) for c in cores]
+        shape = [int(c.shape[1]) for c in cores]
+        single = sum((1 if a.is_discrete else 2) * ranks[j] * ranks[j + 1]
+                     for j, a in enumerate(self.state_grid_tt.axes) if j > 0)
+        if self._factored_wins():
+            r_s, n1, r1 = ranks[ns], shape[ns], ranks[ns + 1]
+            single += r_s * n1 * r1 + r1 * (self.n_actions // n1)
+        else:
+            single += self.rank * self.n_actions
+        return predict(ranks, shape, ns, single_elements=single,
+                       batch_macs=flops_per_state(cores[:ns], self.n_actions),
+                       itemsize=itemsize, beam=int(beam))
+
+    def _factored_wins(self) -> bool:
+        """The one-state path's action side in factored form (see :meth:`_single_matrix`)."""
+        if self.n_action < 2:
+            return False
+        r_s, n1, r1 = (int(v) for v in self.cores[self.n_state].shape)
+        dense = r_s * self.n_actions
+        factored = r_s * n1 * r1 + r1 * (self.n_actions // n1)
+        return dense * 8 > SINGLE_DENSE_BYTES and factored < dense
+
+    def _single_matrix(self) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """The action side for the one-state path: the ``(r_s, P)`` matrix, or its factored
+        form (first action core, contraction of the others) where the matrix is larger than
+        :data:`SINGLE_DENSE_BYTES` and the factored form holds fewer elements
+        (one call is then memory-bound, see :class:`~ttdp.runtime._single.SinglePath`)."""
+        ns = self.n_state
+        if not self._factored_wins():
+            return self.action_matrix
+        first = self.cores[ns].to(torch.float64)
+        r1 = first.shape[2]
+        x = self.cores[ns + 1].to(torch.float64)
+        rest = x.reshape(-1, x.shape[2])
+        for c in self.cores[ns + 2 :]:
+            c = c.to(torch.float64)
+            rest = (rest @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
+        return first, rest.reshape(r1, -1)
 
     def act_one(self, state: Any, dtype: torch.dtype = torch.float64) -> np.ndarray:
         """One action for one state, through the scalar path (no torch dispatch).

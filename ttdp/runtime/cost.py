@@ -1,0 +1,76 @@
+"""The cost model behind ``PolicyRuntime(method="auto")``: exact enumeration or TTGO.
+
+Predicted seconds of one call on one CPU thread, from the TT's shape alone, with constants
+fitted to ``benchmarks/bench_policy.py`` on the 2-core x86-64 machine of
+``benchmarks/RESULTS.md`` (``## Policy runtime``, which prints the predictions beside the
+measurements, for the ``quick`` policy and the paper-size one):
+
+- exact, one state: ``T1 + B / BW`` with ``B`` the bytes the one-state path reads (the
+  interpolated slices of the state cores and the action-side matrix or its factored form):
+  memory-bound once the matrix leaves the cache (8 MB in float64 on the paper's grid);
+- exact, a batch of ``N``: ``N * itemsize * MACs / RATE`` (GEMMs, plus slices read from memory
+  on long axes);
+- TTGO (:func:`ttdp.optim.argmax`, beam of ``k``): ``T_TTGO + k * MACs_a / RATE_TTGO`` for one
+  state (its fixed cost is operator dispatch), ``N * (T_TTGO_STATE + k * MACs_a / RATE_GEMM)``
+  for a batch, ``MACs_a`` the action-side products of one beam step.
+
+``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
+:data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
+the control loop's call; exactness is not traded for batch speed (TTGO was optimal on 81-99 % of
+random states, see the benchmark). Imports nothing but the standard library.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = ["predict", "choose"]
+
+T1 = 20e-6  # s: fixed cost of the one-state path (validation, lookups, NumPy calls)
+BW = 2.8e10  # bytes/s: streaming a matrix larger than L2 (measured GEMV, 8 MB float64)
+RATE = 6e10  # itemsize x multiply-adds / s of the batch path, slice traffic included
+T_TTGO = 1.0e-3  # s: fixed cost of one TTGO call
+T_TTGO_STATE = 20e-6  # s: per state in a TTGO batch
+RATE_TTGO_ONE, RATE_GEMM = 8e9, 4e10  # multiply-adds / s
+
+
+def _action_macs(ranks: Sequence[int], shape: Sequence[int], ns: int) -> int:
+    """Multiply-adds of one pass over the action cores (``r n r'`` each)."""
+    return sum(ranks[j] * shape[j] * ranks[j + 1] for j in range(ns, len(shape)))
+
+
+def predict(ranks: Sequence[int], shape: Sequence[int], ns: int, *, single_elements: int,
+            batch_macs: int, itemsize: int = 8, beam: int = 10) -> dict[str, float]:
+    """Predicted seconds per call.
+
+    Args:
+        ranks: TT ranks ``(1, r_1, ..., 1)``; shape: TT mode sizes (state axes, then actions).
+        ns: number of state axes.
+        single_elements: elements the one-state path reads per call.
+        batch_macs: multiply-adds per state of the batch path.
+        itemsize: 8 (float64) or 4 (float32).
+        beam: TTGO's beam width ``k``.
+
+    Returns:
+        ``{"exact_1", "exact_1000", "ttgo_1", "ttgo_1000"}`` seconds.
+    """
+    a = beam * _action_macs(ranks, shape, ns)
+    return {
+        "exact_1": T1 + itemsize * single_elements / BW,
+        "exact_1000": 1000 * itemsize * batch_macs / RATE,
+        "ttgo_1": T_TTGO + a / RATE_TTGO_ONE,
+        "ttgo_1000": 1000 * (T_TTGO_STATE + a / RATE_GEMM),
+    }
+
+
+def choose(pred: dict[str, float], matrix_elements: int, limit: int) -> tuple[str, str]:
+    """``(method, reason)`` from :func:`predict`'s output and the action-side matrix size."""
+    if matrix_elements > limit:
+        return "ttgo", (f"the action-side matrix would hold {matrix_elements:,} elements "
+                        f"(> {limit:,})")
+    if pred["exact_1"] <= pred["ttgo_1"]:
+        return "exact", (f"exact enumeration predicted {1e6 * pred['exact_1']:.0f} us per state "
+                         f"vs TTGO {1e6 * pred['ttgo_1']:.0f} us")
+    return "ttgo", (f"TTGO predicted {1e6 * pred['ttgo_1']:.0f} us per state vs exact "
+                    f"{1e6 * pred['exact_1']:.0f} us")
+
