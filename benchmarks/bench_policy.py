@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_policy.py RUN_DIR [--paper] [--evaluate] [--threads 1] [--no-write]
+    OMP_NUM_THREADS=1 python benchmarks/bench_policy.py RUN_DIR [--paper] [--evaluate] \
+        [--threads 1] [--no-write]
 
 ``RUN_DIR`` is a trained run (the README's: ``ttdp train pusher --preset quick``). Its policy is
 exported with ``ttdp export`` (file size, load time), then, in the same run, in float64 and
@@ -15,12 +16,17 @@ float32, for
 
 it times one state (median and p99 of ``--calls`` calls; 1,000 for the two ``Policy`` rows) and
 batches of 1, 100, 1,000 and 100,000 states, and checks that the runtime's actions equal brute
-force on 10,000 random states. ``--paper`` adds a policy on the ``paper`` preset's grids (200 nodes
-per continuous state axis, 50 x 50 x 4 actions) with rank-50 smooth random cores, since a paper
-policy is not trained here: its latency is that of a real one of the same ranks, its actions are
-not. ``--evaluate`` times the README's evaluation (1,000 episodes, ``--set full``) with
-``Policy.act`` and with the runtime. Writes the ``## Policy runtime`` section of
-``benchmarks/RESULTS.md``.
+force on 10,000 random states. It also splits the runtime's 1,000-state batch into its stages,
+for the current CPU path and for the torch path it replaced (which non-CPU devices still use),
+and prints the cost model's predictions (:mod:`ttdp.runtime.cost`) beside the measurements.
+``--paper`` adds a policy on the ``paper`` preset's grids (200 nodes per continuous state axis,
+50 x 50 x 4 actions) with rank-100 smooth random cores, since a paper policy is not trained
+here: its latency is that of a real one of the same ranks, its actions are not. ``--evaluate``
+times the README's evaluation (1,000 episodes, ``--set full``) with ``Policy.act`` and with the
+runtime. Writes the ``## Policy runtime`` section of ``benchmarks/RESULTS.md``.
+
+NumPy's BLAS (OpenBLAS) reads its thread count when it is imported, so the script sets
+``OPENBLAS_NUM_THREADS`` to ``--threads`` before importing it (unless already set).
 """
 
 from __future__ import annotations
@@ -35,17 +41,22 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
+if "--threads" in sys.argv[:-1]:  # before NumPy's BLAS starts its threads
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", sys.argv[sys.argv.index("--threads") + 1])
+else:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
 from _results import write_section  # noqa: E402  (benchmarks/ is on sys.path)
 
-from ttdp.deploy import export_run, load_runtime
-from ttdp.dp import Policy, Solution, SolverConfig
-from ttdp.optim import EXACT
-from ttdp.runs import evaluate_policy, load_policy
-from ttdp.runtime import PolicyRuntime, export_onnx
-from ttdp.systems.pusher_slider import PAPER, PAPER_GRID, project, projection_spec
-from ttdp.tt import TT
+from ttdp.deploy import export_run, load_runtime  # noqa: E402
+from ttdp.dp import Policy, Solution, SolverConfig  # noqa: E402
+from ttdp.optim import EXACT  # noqa: E402
+from ttdp.runs import evaluate_policy, load_policy  # noqa: E402
+from ttdp.runtime import PolicyRuntime, export_onnx  # noqa: E402
+from ttdp.systems.pusher_slider import PAPER, PAPER_GRID, project, projection_spec  # noqa: E402
+from ttdp.tt import TT  # noqa: E402
 
 SECTION = "## Policy runtime"
 BATCHES = (1, 100, 1000, 100_000)
@@ -84,7 +95,7 @@ def best_of(f, reps: int) -> float:
     return min(out)
 
 
-def paper_solution(rank: int = 50, seed: int = 0) -> Solution:
+def paper_solution(rank: int = 100, seed: int = 0) -> Solution:
     """A Solution on the paper grids whose advantage TT has smooth random rank-``rank`` cores."""
     from bench_ttgo import smooth_core  # noqa: E402  (benchmarks/ is on sys.path)
 
@@ -126,14 +137,101 @@ def onnx_act(sess, x: torch.Tensor) -> np.ndarray:
                            for s in range(0, xn.shape[0], ONNX_CHUNK)])
 
 
-def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> list[str]:
+STAGES = ("validate + project", "locate", "leading-axes table", "other state cores",
+          "action side + argmax", "action table", "total (act)")
+
+
+def _stages_after(rt: PolicyRuntime, x: torch.Tensor, t: dict) -> None:
+    from ttdp.runtime._cpu import _groups
+
+    def tick(name: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        t.setdefault(name, []).append(t1 - t0)
+        return t1
+
+    t0 = time.perf_counter()
+    rt.act(x)
+    t0 = tick("total (act)", t0)
+    plan, xn = rt._cpu_input(x)
+    t0 = tick("validate + project", t0)
+    i0, w = zip(*(loc.locate(xn[:, j]) for j, loc in enumerate(plan.locators)), strict=True)
+    t0 = tick("locate", t0)
+    v = plan._leading(list(i0), list(w))
+    t0 = tick("leading-axes table", t0)
+    rows = np.arange(x.shape[0])
+    for j, slices in plan.stages:
+        key = i0[j][rows]
+        order = np.argsort(key.astype(np.int16), kind="stable")
+        rows, v = rows[order], v[order]
+        v = plan._core(v, slices, key[order], None if w[j] is None else w[j][rows])
+    t0 = tick("other state cores", t0)
+    groups = [(None, x.shape[0])]
+    if plan.merged:
+        key = i0[-1][rows]
+        order = np.argsort(key.astype(np.int16), kind="stable")
+        rows, v = rows[order], v[order]
+        groups = _groups(key[order])
+    best = plan._final(np.ascontiguousarray(v), groups, False)
+    t0 = tick("action side + argmax", t0)
+    plan.table[best]
+    tick("action table", t0)
+
+
+def _stages_before(rt: PolicyRuntime, x: torch.Tensor, t: dict) -> None:
+    from ttdp.runtime.projection import project_batch
+
+    def tick(name: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        t.setdefault(name, []).append(t1 - t0)
+        return t1
+
+    t00 = t0 = time.perf_counter()
+    rt.state_grid.check_discrete("states", x)
+    xp = project_batch(rt.projection, x)[:, list(rt.state_order)]
+    t0 = tick("validate + project", t0)
+    tab = rt._tables(x.device, x.dtype)
+    i0, _, w = tab.grid.locate(xp, "clamp")
+    w = w.to(x.dtype)
+    t0 = tick("locate", t0)
+    v = tab._leading(i0, w)
+    t0 = tick("leading-axes table", t0)
+    for j, c in enumerate(tab.rest, start=tab.n_left):
+        v = tab._core(v, c, i0[:, j], None if c.nxt is None else w[:, j])
+    t0 = tick("other state cores", t0)
+    idx = torch.from_numpy((v @ tab.matrix).numpy().argmax(1))
+    t0 = tick("action side + argmax", t0)
+    tab.table[idx]
+    tick("action table", t0)
+    t["total (act)"].append(time.perf_counter() - t00)
+
+
+def stage_rows(rt: PolicyRuntime, x: torch.Tensor, reps: int = 30) -> list[str]:
+    """Per-stage seconds (best of ``reps``) of 1,000 states: before / after, both dtypes."""
+    cols = []
+    for dtype in (torch.float64, torch.float32):
+        xd = x[:1000].to(dtype)
+        for f in (_stages_before, _stages_after):
+            t: dict = {"total (act)": []}
+            for _ in range(reps):
+                f(rt, xd, t)
+            cols.append({k: min(v) for k, v in t.items()})
+    out = ["| stage (1,000 states) | before, float64 (ms) | now, float64 (ms) | "
+           "before, float32 (ms) | now, float32 (ms) |", "|---|---:|---:|---:|---:|"]
+    for name in STAGES:
+        out.append(f"| {name} | " + " | ".join(f"{1e3 * c.get(name, 0.0):.3f}" for c in cols)
+                   + " |")
+    return out
+
+
+def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
+                 n_check: int = 10_000) -> list[str]:
     """Rows of the latency tables for one policy, both dtypes."""
     proj = projection_spec(params)
     pol = Policy(sol, project=lambda x: project(x, params, validate=False))
     brute = Policy(sol, ttgo=EXACT, project=pol.project)
     rt = PolicyRuntime.from_solution(sol, projection=proj)
     x = states(100_000, seed=1)
-    check = x[:10_000]
+    check = x[:n_check]
     same = bool(torch.equal(rt.act(check), brute.act(check)))
     parts = [rt.scores(check[s : s + 500]) for s in range(0, check.shape[0], 500)]
     best = torch.cat([p.max(1).values for p in parts])
@@ -144,13 +242,14 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> 
     lines = [f"**{name}**: {rt.describe()['method']} enumeration of "
              f"{rt.n_actions:,} actions, rank {rt.rank} at the state/action split, ranks "
              f"{rt.describe()['ranks']}, {rt.describe()['multiply_adds_per_state']:,} "
-             f"multiply-adds per state. Runtime actions equal brute force on 10,000 random "
+             f"multiply-adds per state. Runtime actions equal brute force on {n_check:,} random "
              f"states: **{same}**. `Policy.act` (TTGO) is optimal on "
              f"{100 * float((rel_gap <= 1e-12).double().mean()):.1f} % of them (mean relative "
              f"gap {float(rel_gap.mean()):.2e}).", ""]
     lines += ["| dtype | method | 1 state median (us) | 1 state p99 (us) | batch 1 (ms) | "
               "batch 100 (ms) | batch 1,000 (ms) | batch 100,000 (ms) |",
               "|---|---|---:|---:|---:|---:|---:|---:|"]
+    measured: dict = {}
     for dtype in (torch.float64, torch.float32):
         xd = x.to(dtype)
         one = xd[0]
@@ -167,15 +266,35 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int) -> 
             cells, last, prev_nb = [], 0.0, 1
             for nb in BATCHES:
                 xb = xd[:nb]
-                if last * nb / max(prev_nb, 1) > 120.0:  # would take minutes: skipped
+                if last * nb / max(prev_nb, 1) > 30.0:  # would take minutes: skipped
                     cells.append("—")
                     continue
                 reps = 1 if nb >= 100_000 else (3 if label.startswith(("Policy", "brute")) else 10)
                 last, prev_nb = best_of(lambda f=f, xb=xb: f(xb), reps), nb
                 cells.append(f"{1e3 * last:.3f}")
+                measured[(dtype, label, nb)] = last
+            measured[(dtype, label, "one")] = med
             print(f"  {name} {dtype} {label}: done", file=sys.stderr, flush=True)
             lines.append(f"| {str(dtype)[6:]} | {label} | {1e6 * med:.1f} | {1e6 * p99:.1f} | "
                          + " | ".join(cells) + " |")
+    lines += ["", f"Cost model (`ttdp/runtime/cost.py`): `method=\"auto\"` chose "
+              f"**{rt.method}** ({rt.method_reason}). Predicted / measured (float64; "
+              "TTGO measured as `Policy.act`):"]
+    pred = rt.predicted
+    pairs = [("exact, 1 state", pred["exact_1"], ("runtime", "one")),
+             ("exact, 1,000 states", pred["exact_1000"], ("runtime", 1000)),
+             ("TTGO, 1 state", pred["ttgo_1"], ("Policy.act (TTGO)", "one")),
+             ("TTGO, 1,000 states", pred["ttgo_1000"], ("Policy.act (TTGO)", 1000))]
+    cells = []
+    for label, p_s, (m, key) in pairs:
+        got = measured.get((torch.float64, m, key))
+        cells.append(f"{label} {1e3 * p_s:.3f} / " + (f"{1e3 * got:.3f} ms" if got else "—"))
+    lines += ["; ".join(cells) + ".", ""]
+    lines += ["Where the runtime's 1,000-state batch goes (ms per stage, the best of 30 (5 on "
+              "the paper-size grid); "
+              "*before*: the torch batch path of the previous version, still used on non-CPU "
+              "devices; *now*: the CPU path of `ttdp/runtime/_cpu.py`):", ""]
+    lines += stage_rows(rt, x, reps=30 if rt.n_actions < 5000 else 5)
     return lines
 
 
@@ -200,13 +319,25 @@ def main() -> None:
         rep = export_run(a.run, f)
         load_s = statistics.median(
             best_of(lambda: PolicyRuntime.load(f), 1) for _ in range(5))
+        x0 = states(1000, seed=3)
+
+        def first_calls() -> None:
+            r = PolicyRuntime.load(f)
+            r.act(x0[0])
+            r.act(x0)
+            r.act(x0.float())
+
+        first_s = statistics.median(best_of(first_calls, 1) for _ in range(3)) - load_s
         out.append(f"Exported file of `{a.run}` (preset `{run.preset.name}`): "
                    f"{rep['bytes'] / 1e6:.2f} MB ({rep['dtype']}); `PolicyRuntime.load` "
-                   f"{1e3 * load_s:.1f} ms (median of 5, including the precomputation).")
+                   f"{1e3 * load_s:.1f} ms (median of 5: read, verify, contract the action side); "
+                   f"the tables of the one-state and batch paths are built on first use "
+                   f"(+{1e3 * first_s:.0f} ms for both dtypes, the first calls included).")
         out.append("")
         out += bench_policy(f"`{run.preset.name}` policy ({a.run})", pol.solution,
                             run.preset.params, folder, a.calls)
         if a.paper:
+            print("  paper-size policy ...", file=sys.stderr, flush=True)
             out.append("")
             sol = paper_solution()
             t0 = time.perf_counter()
@@ -214,8 +345,8 @@ def main() -> None:
             out.append(f"Runtime precomputation for the paper-size TT: "
                        f"{1e3 * (time.perf_counter() - t0):.0f} ms.")
             out.append("")
-            out += bench_policy("paper-size synthetic policy (rank 50)", sol, PAPER, folder,
-                                a.calls)
+            out += bench_policy("paper-size synthetic policy (rank 100)", sol, PAPER, folder,
+                                a.calls, n_check=2_000)
     if a.evaluate:
         print("  evaluation ...", file=sys.stderr, flush=True)
         rt, _ = load_runtime(a.run)

@@ -60,7 +60,7 @@ class _Locator:
             self.sorted = nodes[self.sort].astype(dtype)
             return
         self.nodes = nodes.astype(dtype)
-        self.lo, self.hi = nodes[0], nodes[-1]
+        self.lo, self.hi = float(nodes[0]), float(nodes[-1])  # Python floats keep the dtype
         if self.periodic:
             self.period = float(axis.period)
             self.h = self.period / self.n
@@ -155,30 +155,31 @@ class CpuPlan:
 
     # ----- stages --------------------------------------------------------------------------
     def _leading(self, i0: list, w: list) -> np.ndarray:
-        n = i0[0].shape[0]
-        idx = np.zeros((n, 1), dtype=np.intp)
-        wts = None
+        # corners as lists of (B,) columns: cheaper than 2-D concatenations at these sizes
+        idx: list[np.ndarray] = [i0[0] * 0]
+        wts: list[np.ndarray] | None = None
         for j in range(self.n_left):
-            a = i0[j][:, None]
+            a, size = i0[j], self.sizes[j]
             if w[j] is None:
-                cand = a
-            else:
-                nb = self.locators[j].n
-                cand = np.concatenate([a, (a + 1) % nb], 1)
-                wj = w[j][:, None]
-                pair = np.concatenate([1.0 - wj, wj], 1)
-                wts = pair if wts is None else (wts[:, :, None] * pair[:, None, :]).reshape(n, -1)
-            idx = (idx[:, :, None] * self.sizes[j] + cand[:, None, :]).reshape(n, -1)
+                idx = [c * size + a for c in idx]
+                continue
+            b = a + 1
+            if self.locators[j].periodic:
+                b[b == size] = 0
+            wj = w[j].astype(self.npd, copy=False)
+            idx = [c * size + e for c in idx for e in (a, b)]
+            pair = (1.0 - wj, wj)
+            wts = list(pair) if wts is None else [c * e for c in wts for e in pair]
         if wts is None:
-            return self.left[idx[:, 0]]
+            return self.left[idx[0]]
         # a fused gather and weighted sum: 3-5x faster than NumPy's gather then einsum
-        out = F.embedding_bag(torch.from_numpy(idx), self._left_t, mode="sum",
-                              per_sample_weights=torch.from_numpy(wts.astype(self.npd)))
+        out = F.embedding_bag(torch.from_numpy(np.stack(idx, 1)), self._left_t, mode="sum",
+                              per_sample_weights=torch.from_numpy(np.stack(wts, 1)))
         return out.numpy()
 
-    def _core(self, v: np.ndarray, slices: np.ndarray, key: np.ndarray, n: int,
+    def _core(self, v: np.ndarray, slices: np.ndarray, key: np.ndarray,
               w: np.ndarray | None) -> np.ndarray:
-        """Rows sorted by ``key`` (node ``key % n``): ``v[b] @ ((1 - w[b]) G[i] + w[b] G[i+1])``,
+        """Rows sorted by node ``key``: ``v[b] @ ((1 - w[b]) G[i] + w[b] G[i + 1])``,
         as ``[(1 - w) v, w v] @ [G_i; G_{i+1}]`` (the weights on the ``r`` inputs, not on the
         ``r'`` outputs: no lerp pass after the GEMM)."""
         if w is not None:
@@ -190,7 +191,7 @@ class CpuPlan:
         u = np.empty((v.shape[0], slices.shape[2]), dtype=self.npd)
         s = 0
         for k, e in _groups(key):
-            _mm(v[s:e], slices[k % n], u[s:e])
+            _mm(v[s:e], slices[k], u[s:e])
             s = e
         return u
 
@@ -201,24 +202,20 @@ class CpuPlan:
         v = self._leading(list(i0), list(w))
         b = x.shape[0]
         rows = np.arange(b)
-        nf = self.right.shape[0] if self.merged else 1
-        for t, (j, slices) in enumerate(self.stages):
+        for j, slices in self.stages:
             n = slices.shape[0]
             key = i0[j][rows]
-            if self.merged and t == len(self.stages) - 1:
-                # sorted by (last value, node): the final GEMMs then read contiguous rows
-                key = i0[-1][rows] * n + key
-            order = np.argsort(key.astype(np.int16 if n * nf < 2**15 else np.intp),
-                               kind="stable")
+            order = np.argsort(key.astype(np.int16 if n < 2**15 else np.intp), kind="stable")
             rows, v = rows[order], v[order]
             wj = None if w[j] is None else w[j][rows].astype(self.npd, copy=False)
-            v = self._core(v, slices, key[order], n, wj)
+            v = self._core(v, slices, key[order], wj)
         if not self.merged:
             return self._final(np.ascontiguousarray(v), [(None, b)], want_scores), rows
+        # one more sort, by the merged axis (sorting the last core's groups by (value, node)
+        # instead costs more GEMM calls than this sort saves)
         key = i0[-1][rows]
-        if not self.stages:
-            order = np.argsort(key.astype(np.int16), kind="stable")
-            rows, v, key = rows[order], v[order], key[order]
+        order = np.argsort(key.astype(np.int16), kind="stable")
+        rows, v, key = rows[order], v[order], key[order]
         return self._final(v, _groups(key), want_scores), rows
 
     def _final(self, v: np.ndarray, groups: list[tuple[int | None, int]],
