@@ -377,3 +377,36 @@ def test_cost_model_picks_the_method():
     assert rt.method == "exact" and "predicted" in rt.describe()["method_reason"]
     assert PolicyRuntime.from_solution(solution(), method="ttgo").method_reason == (
         "method 'ttgo' requested")
+
+
+def test_float64_screen_finds_the_float64_argmax_among_near_ties():
+    """The float64 batch argmax screens in float32 and re-scores the near-best in float64:
+    on scores with ties and near-ties (1e-7 .. 1e-12 apart) it equals NumPy's float64 argmax."""
+    from ttdp.runtime._cpu import CpuPlan
+    from ttdp.tt.grid import Axis, Grid
+
+    g = np.random.default_rng(4)
+    r, p = 12, 60
+    mat = g.standard_normal((r, p))
+    mat[:, 7] = mat[:, 3]  # exact tie: the first index wins
+    for j, eps in zip((10, 20, 30, 40), (1e-7, 1e-9, 1e-11, 1e-12), strict=True):
+        mat[:, j + 1] = mat[:, j] * (1 + eps)
+    grid = Grid.of(Axis.uniform(0.0, 1.0, 3, name="x"))
+    core = torch.ones(1, 3, r, dtype=torch.float64)
+    plan = CpuPlan([core], grid, torch.from_numpy(mat), torch.float64)
+    assert plan.screen
+    v = np.abs(g.standard_normal((5000, r)))
+    # steer rows toward the tied columns
+    v[::4] = mat[:, [3, 10, 20, 30, 40][0]] * 5 + 0.01 * np.abs(g.standard_normal((1250, r)))
+    v[1::4] = mat[:, 20] * 5
+    v[2::4] = mat[:, 40] * 5
+    block = np.empty((v.shape[0], p), dtype=np.float32)
+    got = plan._screen(v, 0, mat, block)
+    s = v @ mat
+    want = s.argmax(1)
+    diff = got != want
+    # only where float64 itself cannot tell the two apart
+    assert np.all(np.abs(s[np.arange(len(v)), got] - s[np.arange(len(v)), want])[diff]
+                  <= 1e-13 * np.abs(s).max(1)[diff])
+    assert (got == 3).sum() > 100 and (got == 7).sum() == 0  # a tie keeps the first
+    assert np.isin(got, [11, 21, 31, 41]).sum() > 100  # near-ties resolved in float64

@@ -15,7 +15,10 @@ then one lerp: a few GEMMs per axis, no slice is copied. Per chunk:
 4. when the last state axis is discrete (the pusher's face), its core was merged into the
    action-side matrix on load, ``(n_last, r, P)``: one GEMM per value scores every action;
    otherwise one ``(B, r_s) @ (r_s, P)`` GEMM;
-5. NumPy's argmax per row (first maximum on ties, as :func:`torch.argmax`).
+5. NumPy's argmax per row (first maximum on ties, as :func:`torch.argmax`). In float64 the
+   final product is screened in float32 (half the cost) and only the actions within its
+   rounding bound of the best are re-scored in float64 (:meth:`CpuPlan._screen`): the same
+   argmax as a float64 product.
 
 Measured in ``benchmarks/bench_policy.py`` (see ``benchmarks/RESULTS.md``, ``## Policy runtime``).
 GEMMs of at least :data:`_TORCH_ROWS` rows go through :func:`torch.mm` (its thread setting
@@ -152,6 +155,14 @@ class CpuPlan:
             self.matrix = np.ascontiguousarray(matrix.numpy().astype(npd))
         p = self.n_actions
         self.chunk = max(_MIN_CHUNK, min(_MAX_CHUNK, _SCORE_BUDGET // p))
+        # float64 argmax: screen in float32, then exact float64 among the near-best (_screen)
+        self.screen = npd == np.float64 and p > 1
+        if self.screen:
+            mats = self.right if self.merged else self.matrix[None]
+            self._mats32 = mats.astype(np.float32)
+            self._colmax = np.abs(mats).max(axis=2)  # (values, r): max over actions
+            r = mats.shape[1]
+            self._tol = 2.2 * (r + 4) * 2.0**-24
 
     # ----- stages --------------------------------------------------------------------------
     def _leading(self, i0: list, w: list) -> np.ndarray:
@@ -227,6 +238,9 @@ class CpuPlan:
         out = (np.empty((b, self.n_actions), dtype=self.npd) if want_scores
                else np.empty(b, dtype=np.intp))
         block = None if want_scores else np.empty((self.chunk, self.n_actions), dtype=self.npd)
+        screen = self.screen and not want_scores
+        if screen:
+            block = np.empty((self.chunk, self.n_actions), dtype=np.float32)
         s = 0
         for k, e in groups:
             mat = self.matrix if k is None else self.right[k]
@@ -234,11 +248,46 @@ class CpuPlan:
                 hi = min(lo + self.chunk, e)
                 if want_scores:
                     _mm(v[lo:hi], mat, out[lo:hi])
+                elif screen:
+                    out[lo:hi] = self._screen(v[lo:hi], 0 if k is None else k, mat,
+                                              block[: hi - lo])
                 else:
                     _mm(v[lo:hi], mat, block[: hi - lo])
                     out[lo:hi] = block[: hi - lo].argmax(1)
             s = e
         return out
+
+    def _screen(self, v: np.ndarray, k: int, mat: np.ndarray, block: np.ndarray) -> np.ndarray:
+        """Float64 argmax of ``v @ mat`` from a float32 product (half the GEMM's cost) and an
+        exact float64 pass over the actions within its error bound of the float32 maximum.
+
+        With ``u = 2^-24``, the float32 score of every action is within
+        ``delta = (r + 3) u sum_k |v_k| max_p |M_kp|`` of the float64 one (rounding of ``v``,
+        of ``M`` and of an ``r``-term dot product in any order), so the float64 argmax is among
+        the actions scoring at least ``max - 2 delta`` in float32; usually it is the only one.
+        Those candidates are scored in float64 and the first maximum is taken.
+        """
+        _mm(v.astype(np.float32), self._mats32[k], block)
+        b = block.shape[0]
+        ar = np.arange(b)
+        best = block.argmax(1)
+        top = block[ar, best].astype(np.float64)
+        thr = top - self._tol * (np.abs(v) @ self._colmax[k])
+        # rounded down, so the float32 comparison keeps every candidate
+        thr32 = np.nextafter(thr.astype(np.float32), np.float32(-np.inf))
+        block[ar, best] = -np.inf  # the block is scratch: the runner-up decides
+        multi = np.flatnonzero(block.max(1) >= thr32)
+        if multi.size:
+            rr, pp = np.nonzero(block[multi] >= thr32[multi, None])
+            rr = np.concatenate([rr, np.arange(multi.size)])
+            pp = np.concatenate([pp, best[multi]])
+            vals = np.einsum("ij,ji->i", v[multi[rr]], mat[:, pp])
+            order = np.lexsort((pp, -vals, rr))  # per row: the largest, then the first
+            first = np.ones(order.shape[0], dtype=bool)
+            first[1:] = rr[order][1:] != rr[order][:-1]
+            sel = order[first]
+            best[multi[rr[sel]]] = pp[sel]
+        return best
 
     # ----- entry points --------------------------------------------------------------------
     def best(self, x: np.ndarray) -> np.ndarray:
