@@ -3,7 +3,10 @@
 ``export_solution(solution, "policy.ttdp", projection=...)`` writes the file;
 ``PolicyRuntime.load("policy.ttdp").act(state)`` acts: exact argmax of the advantage TT over the
 whole action grid, with the action-side contraction precomputed on load (see
-:mod:`ttdp.runtime.runtime`). ``export_onnx`` writes the same computation as an ONNX model.
+:mod:`ttdp.runtime.runtime`; exact enumeration or TTGO is picked by the cost model of
+:mod:`ttdp.runtime.cost`). A domain constraint the file declares needs the system's model:
+``ttdp.deploy.load_policy_file`` rebuilds and enforces it. ``export_onnx`` writes the same
+computation as an ONNX model (the unconstrained argmax).
 Sits above :mod:`ttdp.dp`; imports only :mod:`ttdp.tt`, :mod:`ttdp.optim` and :mod:`ttdp.dp`.
 """
 

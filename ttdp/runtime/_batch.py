@@ -1,4 +1,6 @@
-"""The batch path of :class:`~ttdp.runtime.PolicyRuntime`: torch, vectorized over states.
+"""The torch batch path of :class:`~ttdp.runtime.PolicyRuntime`, for states on non-CPU devices
+(CPU batches go through :mod:`ttdp.runtime._cpu`: 1.6x faster on the ``quick`` policy, 2.4-4.6x
+on a paper-size one, ``benchmarks/RESULTS.md``, ``## Policy runtime``).
 
 Per chunk of states: locate every state axis (:meth:`ttdp.tt.Grid.locate`), read the leading
 axes from a precomputed table of the products of their cores over all their node combinations

@@ -9,6 +9,12 @@ interpolated state-side contraction (per axis the one-hot interpolation weights 
 vector, then one ``MatMul`` with the core), the
 precomputed action-side matrix and ``ArgMax``. Needs the ``onnx`` extra (``onnx``; running it
 needs ``onnxruntime``).
+
+The graph holds no model of the system, so it gives the unconstrained argmax: a domain
+constraint (the pushing task's "no action whose step leaves the block domain", enforced in
+Python by ``ttdp.deploy.load_policy_file``) is not in it; the node running it must check its
+actions with its own model of the step (writing the pusher's quasi-static step and its contact
+modes as ONNX operators is not done).
 """
 
 from __future__ import annotations
