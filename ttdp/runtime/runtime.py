@@ -47,6 +47,8 @@ SINGLE_DENSE_BYTES = 2**21
 _METHODS = ("auto", "exact", "ttgo")
 # Batches up to this size go through the scalar path, one state at a time.
 _SCALAR_MAX = 4
+# Actions per state checked against the domain constraint first (as ttdp.dp.Policy).
+_CANDIDATES = 32
 
 PathLike = str | os.PathLike
 
@@ -364,7 +366,9 @@ class PolicyRuntime:
                  ) -> torch.Tensor:
         """Rows whose action is not admissible: the best admissible action instead (rows with
         no admissible action keep theirs, as :class:`ttdp.dp.Policy`). ``scores(rows)`` gives
-        the ``(k, P)`` scores of those rows; ``table`` the ``(P, m)`` actions."""
+        the ``(k, P)`` scores of those rows; ``table`` the ``(P, m)`` actions. As ``Policy``,
+        the model is stepped for the best :data:`_CANDIDATES` actions of each row first (in
+        order of score), and for every action only where none of those is admissible."""
         ok = self.admissible(states, acts)
         if bool(ok.all()):
             return acts
@@ -372,12 +376,22 @@ class PolicyRuntime:
         p = table.shape[0]
         k = bad.numel()
         val = scores(bad)  # (k, P)
-        adm = self.admissible(states[bad].repeat_interleave(p, 0), table.repeat(k, 1))
-        adm = adm.view(k, p)
-        best = val.masked_fill(~adm, -float("inf")).argmax(dim=1)
+        top = min(_CANDIDATES, p)
+        cand = val.topk(top, dim=1).indices
+        adm = self.admissible(states[bad].repeat_interleave(top, 0),
+                              table[cand.reshape(-1)]).view(k, top)
         has = adm.any(dim=1)
+        first = adm.to(torch.int8).argmax(dim=1)
         acts = acts.clone()
-        acts[bad[has]] = table[best[has]]
+        acts[bad[has]] = table[cand[has, first[has]]]
+        rest = (~has).nonzero().squeeze(1)
+        if rest.numel() and top < p:
+            r = bad[rest]
+            adm = self.admissible(states[r].repeat_interleave(p, 0),
+                                  table.repeat(r.numel(), 1)).view(r.numel(), p)
+            best = val[rest].masked_fill(~adm, -float("inf")).argmax(dim=1)
+            got = adm.any(dim=1)
+            acts[r[got]] = table[best[got]]
         return acts
 
     def act(self, states: Any) -> Any:
