@@ -220,6 +220,8 @@ def stage_rows(rt: PolicyRuntime, x: torch.Tensor, reps: int = 30) -> list[str]:
     for name in STAGES:
         out.append(f"| {name} | " + " | ".join(f"{1e3 * c.get(name, 0.0):.3f}" for c in cols)
                    + " |")
+    sums = [sum(v for k, v in c.items() if k != "total (act)") for c in cols]
+    out.append("| sum of the stages | " + " | ".join(f"{1e3 * v:.3f}" for v in sums) + " |")
     return out
 
 
@@ -291,7 +293,8 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
         cells.append(f"{label} {1e3 * p_s:.3f} / " + (f"{1e3 * got:.3f} ms" if got else "—"))
     lines += ["; ".join(cells) + ".", ""]
     lines += ["Where the runtime's 1,000-state batch goes (ms per stage, the best of 30 (5 on "
-              "the paper-size grid); "
+              "the paper-size grid) for each stage and for the whole call separately, so a load "
+              "spike shows as a total above the sum; "
               "*before*: the torch batch path of the previous version, still used on non-CPU "
               "devices; *now*: the CPU path of `ttdp/runtime/_cpu.py`):", ""]
     lines += stage_rows(rt, x, reps=30 if rt.n_actions < 5000 else 5)
