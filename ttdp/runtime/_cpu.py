@@ -76,23 +76,30 @@ class _Locator:
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """``x``: ``(B,)`` values (discrete ones are choices, checked by the caller)."""
         if self.discrete:
-            pos = np.searchsorted(self.sorted, x).clip(0, self.n - 1)
+            pos = _clamp_(np.searchsorted(self.sorted, x), 0, self.n - 1)
             return self.sort[pos], None
         if self.periodic:
             if self.uniform:
                 u = np.mod((x - self.lo) / self.h, self.n)
-                i0 = np.floor(u).astype(np.intp).clip(0, self.n - 1)
-                return i0, (u - i0).clip(0.0, 1.0)
+                i0 = _clamp_(np.floor(u).astype(np.intp), 0, self.n - 1)
+                return i0, _clamp_(u - i0.astype(u.dtype), 0.0, 1.0)
             xr = self.lo + np.mod(x - self.lo, self.period)
-            i0 = (np.searchsorted(self.nodes, xr, side="right") - 1).clip(0, self.n - 1)
+            i0 = _clamp_(np.searchsorted(self.nodes, xr, side="right") - 1, 0, self.n - 1)
         else:
-            xr = x.clip(self.lo, self.hi)
+            xr = np.minimum(np.maximum(x, self.lo), self.hi)
             if self.uniform:
                 u = (xr - self.lo) / self.h
-                i0 = np.floor(u).astype(np.intp).clip(0, self.n - 2)
-                return i0, (u - i0).clip(0.0, 1.0)
-            i0 = (np.searchsorted(self.nodes, xr, side="right") - 1).clip(0, self.n - 2)
-        return i0, ((xr - self.nodes[i0]) / self.gap[i0]).clip(0.0, 1.0)
+                i0 = _clamp_(np.floor(u).astype(np.intp), 0, self.n - 2)
+                return i0, _clamp_(u - i0.astype(u.dtype), 0.0, 1.0)
+            i0 = _clamp_(np.searchsorted(self.nodes, xr, side="right") - 1, 0, self.n - 2)
+        return i0, _clamp_((xr - self.nodes[i0]) / self.gap[i0], 0.0, 1.0)
+
+
+def _clamp_(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``x`` clipped to ``[lo, hi]`` in place (``x`` a temporary; no NaN here): two ufunc calls,
+    a few times cheaper than :func:`numpy.clip`'s wrapper at these sizes."""
+    np.maximum(x, lo, out=x)
+    return np.minimum(x, hi, out=x)
 
 
 def _mm(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:

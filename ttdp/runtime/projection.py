@@ -126,7 +126,9 @@ def project_array(proj: Projection, x: np.ndarray, order: list[int]) -> np.ndarr
     for j, k in enumerate(order):
         op, a, b = proj[k]
         if op == "clamp":
-            np.clip(out[:, j], a, b, out=out[:, j])
+            col = out[:, j]
+            np.maximum(col, a, out=col)
+            np.minimum(col, b, out=col)
         elif op == "wrap":
             col = out[:, j]
             bad = ~((col >= a) & (col < a + b))
