@@ -1,5 +1,5 @@
 """The torch batch path of :class:`~ttdp.runtime.PolicyRuntime`, for states on non-CPU devices
-(CPU batches go through :mod:`ttdp.runtime._cpu`: 1.6x faster on the ``quick`` policy, 2.4-4.6x
+(CPU batches go through :mod:`ttdp.runtime._cpu`: 1.8-2.5x faster on the ``quick`` policy, 1.6-2.5x
 on a paper-size one, ``benchmarks/RESULTS.md``, ``## Policy runtime``).
 
 Per chunk of states: locate every state axis (:meth:`ttdp.tt.Grid.locate`), read the leading
