@@ -16,8 +16,8 @@ measurements, for the ``quick`` policy and the paper-size one):
 
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
-the control loop's call; exactness is not traded for batch speed (TTGO was optimal on 81-99 % of
-random states, see the benchmark). Imports nothing but the standard library.
+the control loop's call; exactness is not traded for batch speed (TTGO was optimal on 85-99.8 %
+of random states, see the benchmark). Imports nothing but the standard library.
 """
 
 from __future__ import annotations

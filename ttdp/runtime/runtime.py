@@ -12,11 +12,11 @@ argmax of ``v @ M``: an exact enumeration of every action on the grid, the same 
 Method (``method="auto"``): the cost model of :mod:`ttdp.runtime.cost` predicts the seconds of
 exact enumeration and of TTGO from the TT's shape; exact enumeration is taken when its
 action-side matrix fits (``r_s * P <= EXACT_LIMIT``) and it is predicted no slower than TTGO for
-one state. Measured in ``benchmarks/bench_policy.py`` (1 thread): for one state it was 7-40x
+one state. Measured in ``benchmarks/bench_policy.py`` (1 thread): for one state it was 5-40x
 faster than TTGO (``Policy.act``) on the ``quick`` grid and on a paper-size one (50 x 50 x 4
 actions, rank 100), since TTGO's search costs more operator dispatch than the whole product;
-for 1,000 states on the paper-size grid the two cost about the same, and TTGO was not optimal
-on every state. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
+for 1,000 states on the paper-size grid it was 1.05-2.4x faster, and TTGO was optimal on only
+85 % of the states. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
 policy's TTGO settings), which is not exact: :attr:`method` and :attr:`method_reason` say which
 is in use and why.
 """
