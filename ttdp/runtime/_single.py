@@ -14,10 +14,11 @@ import math
 from bisect import bisect_right
 
 import numpy as np
+import torch
 
 from ..tt.grid import Axis
 
-__all__ = ["AxisLookup", "SinglePath"]
+__all__ = ["AxisLookup", "SinglePath", "factored_wins", "factored_actions"]
 
 
 class AxisLookup:
@@ -144,3 +145,27 @@ def finite_floats(state: object, n: int) -> list[float]:
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
         raise ValueError(f"argument 'state': expected {n} finite numbers, got {vals}")
     return vals
+
+
+def factored_wins(first_shape: tuple[int, ...], n_actions: int, dense_bytes: int) -> bool:
+    """Use the factored action side: the float64 ``(r_s, P)`` matrix exceeds ``dense_bytes``
+    (about the L2 cache) and the factored form holds fewer elements.
+
+    Args:
+        first_shape: ``(r_s, n_1, r_1)`` of the first action core; n_actions: ``P``.
+    """
+    r_s, n1, r1 = (int(v) for v in first_shape)
+    dense = r_s * n_actions
+    return dense * 8 > dense_bytes and r_s * n1 * r1 + r1 * (n_actions // n1) < dense
+
+
+def factored_actions(cores: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Action cores (TT order, at least two) -> (first core ``(r_s, n_1, r_1)``, contraction
+    of the others ``(r_1, P / n_1)``), float64."""
+    first = cores[0].to(torch.float64)
+    x = cores[1].to(torch.float64)
+    rest = x.reshape(-1, x.shape[2])
+    for c in cores[2:]:
+        c = c.to(torch.float64)
+        rest = (rest @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
+    return first, rest.reshape(first.shape[2], -1)

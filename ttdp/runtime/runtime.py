@@ -33,7 +33,8 @@ from .._validate import check_tensor
 from ..tt.grid import Grid
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
-from ._single import AxisLookup, SinglePath, finite_floats
+from ._domain import enforce
+from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
 from .cost import choose, predict
 from .projection import Projection, check_projection, project_array, project_batch, project_values
 
@@ -47,8 +48,6 @@ SINGLE_DENSE_BYTES = 2**21
 _METHODS = ("auto", "exact", "ttgo")
 # Batches up to this size go through the scalar path, one state at a time.
 _SCALAR_MAX = 4
-# Actions per state checked against the domain constraint first (as ttdp.dp.Policy).
-_CANDIDATES = 32
 
 PathLike = str | os.PathLike
 
@@ -246,30 +245,16 @@ class PolicyRuntime:
                        itemsize=itemsize, beam=int(beam))
 
     def _factored_wins(self) -> bool:
-        """The one-state path's action side in factored form (see :meth:`_single_matrix`)."""
-        if self.n_action < 2:
-            return False
-        r_s, n1, r1 = (int(v) for v in self.cores[self.n_state].shape)
-        dense = r_s * self.n_actions
-        factored = r_s * n1 * r1 + r1 * (self.n_actions // n1)
-        return dense * 8 > SINGLE_DENSE_BYTES and factored < dense
+        """The one-state path's action side in factored form (see :func:`factored_wins`)."""
+        return self.n_action > 1 and factored_wins(self.cores[self.n_state].shape,
+                                                   self.n_actions, SINGLE_DENSE_BYTES)
 
     def _single_matrix(self) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
-        """The action side for the one-state path: the ``(r_s, P)`` matrix, or its factored
-        form (first action core, contraction of the others) where the matrix is larger than
-        :data:`SINGLE_DENSE_BYTES` and the factored form holds fewer elements
-        (one call is then memory-bound, see :class:`~ttdp.runtime._single.SinglePath`)."""
-        ns = self.n_state
+        """The action side of the one-state path: the ``(r_s, P)`` matrix, or its factored
+        form where :func:`factored_wins` (see :class:`~ttdp.runtime._single.SinglePath`)."""
         if not self._factored_wins():
             return self.action_matrix
-        first = self.cores[ns].to(torch.float64)
-        r1 = first.shape[2]
-        x = self.cores[ns + 1].to(torch.float64)
-        rest = x.reshape(-1, x.shape[2])
-        for c in self.cores[ns + 2 :]:
-            c = c.to(torch.float64)
-            rest = (rest @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
-        return first, rest.reshape(r1, -1)
+        return factored_actions(self.cores[self.n_state :])
 
     def act_one(self, state: Any, dtype: torch.dtype = torch.float64) -> np.ndarray:
         """One action for one state, through the scalar path (no torch dispatch).
@@ -364,35 +349,7 @@ class PolicyRuntime:
 
     def _enforce(self, states: torch.Tensor, acts: torch.Tensor, scores, table: torch.Tensor
                  ) -> torch.Tensor:
-        """Rows whose action is not admissible: the best admissible action instead (rows with
-        no admissible action keep theirs, as :class:`ttdp.dp.Policy`). ``scores(rows)`` gives
-        the ``(k, P)`` scores of those rows; ``table`` the ``(P, m)`` actions. As ``Policy``,
-        the model is stepped for the best :data:`_CANDIDATES` actions of each row first (in
-        order of score), and for every action only where none of those is admissible."""
-        ok = self.admissible(states, acts)
-        if bool(ok.all()):
-            return acts
-        bad = (~ok).nonzero().squeeze(1)
-        p = table.shape[0]
-        k = bad.numel()
-        val = scores(bad)  # (k, P)
-        top = min(_CANDIDATES, p)
-        cand = val.topk(top, dim=1).indices
-        adm = self.admissible(states[bad].repeat_interleave(top, 0),
-                              table[cand.reshape(-1)]).view(k, top)
-        has = adm.any(dim=1)
-        first = adm.to(torch.int8).argmax(dim=1)
-        acts = acts.clone()
-        acts[bad[has]] = table[cand[has, first[has]]]
-        rest = (~has).nonzero().squeeze(1)
-        if rest.numel() and top < p:
-            r = bad[rest]
-            adm = self.admissible(states[r].repeat_interleave(p, 0),
-                                  table.repeat(r.numel(), 1)).view(r.numel(), p)
-            best = val[rest].masked_fill(~adm, -float("inf")).argmax(dim=1)
-            got = adm.any(dim=1)
-            acts[r[got]] = table[best[got]]
-        return acts
+        return enforce(self.admissible, states, acts, scores, table)
 
     def act(self, states: Any) -> Any:
         """Actions for one state or a batch.
