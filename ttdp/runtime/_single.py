@@ -14,10 +14,11 @@ import math
 from bisect import bisect_right
 
 import numpy as np
+import torch
 
 from ..tt.grid import Axis
 
-__all__ = ["AxisLookup", "SinglePath"]
+__all__ = ["AxisLookup", "SinglePath", "factored_wins", "factored_actions"]
 
 
 class AxisLookup:
@@ -64,12 +65,17 @@ class SinglePath:
     Args:
         cores: state-side cores in TT order, NumPy ``(r, n, r')`` each.
         lookups: one :class:`AxisLookup` per state TT axis.
-        action_matrix: ``(r_s, P)`` contraction of the action cores over the action grid.
+        action_matrix: ``(r_s, P)`` contraction of the action cores over the action grid, or
+            the factored form ``(first, rest)``: the first action core ``(r_s, n_1, r_1)`` and
+            the contraction of the others ``(r_1, P / n_1)``. One call reads the whole matrix:
+            on large action grids (the paper's: 10,000 actions at rank 100, 8 MB in float64)
+            that is memory-bound, and the factored form reads about half as much.
         action_table: ``(P, m)`` action values (natural order) of each flat action index.
     """
 
     def __init__(self, cores: list[np.ndarray], lookups: list[AxisLookup],
-                 action_matrix: np.ndarray, action_table: np.ndarray) -> None:
+                 action_matrix: np.ndarray | tuple[np.ndarray, np.ndarray],
+                 action_table: np.ndarray) -> None:
         self.lookups = lookups
         self.first = np.ascontiguousarray(cores[0][0])  # (n_1, r_1)
         self.perm, self.pair, self.u, self.lo, self.hi, self.out = [], [], [], [], [], []
@@ -85,9 +91,21 @@ class SinglePath:
             self.hi.append(u[rr:])
             self.out.append(np.empty(rr, dtype=c.dtype))
         self.v0 = np.empty(self.first.shape[1], dtype=self.first.dtype)
-        self.matrix = np.ascontiguousarray(action_matrix)
         self.table = np.ascontiguousarray(action_table)
-        self.scores = np.empty(self.matrix.shape[1], dtype=self.matrix.dtype)
+        p = self.table.shape[0]
+        if isinstance(action_matrix, tuple):
+            first, rest = action_matrix
+            n1, r1 = first.shape[1], first.shape[2]
+            self.first_action = np.ascontiguousarray(first.reshape(first.shape[0], n1 * r1))
+            self.rest = np.ascontiguousarray(rest)
+            self.u1 = np.empty(n1 * r1, dtype=first.dtype)
+            self.u1m = self.u1.reshape(n1, r1)
+            self.scores2 = np.empty((n1, rest.shape[1]), dtype=first.dtype)
+            self.scores = self.scores2.reshape(p)
+            self.matrix = None
+        else:
+            self.matrix = np.ascontiguousarray(action_matrix)
+            self.scores = np.empty(p, dtype=self.matrix.dtype)
 
     def best(self, x: list[float]) -> int:
         """Flat action index of the argmax for one projected state (TT order, Python floats)."""
@@ -110,7 +128,11 @@ class SinglePath:
             np.subtract(self.hi[k], self.lo[k], out=v)
             v *= w
             v += self.lo[k]
-        np.dot(v, self.matrix, out=self.scores)
+        if self.matrix is not None:
+            np.dot(v, self.matrix, out=self.scores)
+        else:
+            np.dot(v, self.first_action, out=self.u1)
+            np.dot(self.u1m, self.rest, out=self.scores2)
         return int(self.scores.argmax())
 
 
@@ -123,3 +145,27 @@ def finite_floats(state: object, n: int) -> list[float]:
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
         raise ValueError(f"argument 'state': expected {n} finite numbers, got {vals}")
     return vals
+
+
+def factored_wins(first_shape: tuple[int, ...], n_actions: int, dense_bytes: int) -> bool:
+    """Use the factored action side: the float64 ``(r_s, P)`` matrix exceeds ``dense_bytes``
+    (about the L2 cache) and the factored form holds fewer elements.
+
+    Args:
+        first_shape: ``(r_s, n_1, r_1)`` of the first action core; n_actions: ``P``.
+    """
+    r_s, n1, r1 = (int(v) for v in first_shape)
+    dense = r_s * n_actions
+    return dense * 8 > dense_bytes and r_s * n1 * r1 + r1 * (n_actions // n1) < dense
+
+
+def factored_actions(cores: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Action cores (TT order, at least two) -> (first core ``(r_s, n_1, r_1)``, contraction
+    of the others ``(r_1, P / n_1)``), float64."""
+    first = cores[0].to(torch.float64)
+    x = cores[1].to(torch.float64)
+    rest = x.reshape(-1, x.shape[2])
+    for c in cores[2:]:
+        c = c.to(torch.float64)
+        rest = (rest @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
+    return first, rest.reshape(first.shape[2], -1)

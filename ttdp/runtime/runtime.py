@@ -9,16 +9,16 @@ exact on discrete axes, as :func:`ttdp.tt.eval_points`) into a row vector ``v``,
 argmax of ``v @ M``: an exact enumeration of every action on the grid, the same answer as
 :class:`ttdp.dp.Policy` with the brute-force :data:`ttdp.optim.EXACT` setting.
 
-Method: exact enumeration, whenever ``r_s * P <= EXACT_LIMIT``. It costs ``r_s P``
-multiply-adds per state in one dense product (525,000 on the paper's 50 x 50 x 4 action grid at
-rank 50; 19,000 on the ``quick`` grid). Measured in ``benchmarks/bench_policy.py`` (1 thread):
-for one state it was 5-25x faster than TTGO (``Policy.act``) on both grids, since TTGO's search
-costs more operator dispatch than the whole product; for batches on the paper-size grid TTGO was
-up to 2x faster (float64; equal in float32), but found the best action for only 81 % of the
-states. Exactness was chosen
-over that batch speed. Larger action grids (``r_s P > EXACT_LIMIT``) fall back to TTGO
-(:func:`ttdp.optim.argmax` with the policy's TTGO settings), which is not exact: ``method``
-says which is in use.
+Method (``method="auto"``): the cost model of :mod:`ttdp.runtime.cost` predicts the seconds of
+exact enumeration and of TTGO from the TT's shape; exact enumeration is taken when its
+action-side matrix fits (``r_s * P <= EXACT_LIMIT``) and it is predicted no slower than TTGO for
+one state. Measured in ``benchmarks/bench_policy.py`` (1 thread): for one state it was 5-40x
+faster than TTGO (``Policy.act``) on the ``quick`` grid and on a paper-size one (50 x 50 x 4
+actions, rank 100), since TTGO's search costs more operator dispatch than the whole product;
+for 1,000 states on the paper-size grid it was 1.05-2.4x faster, and TTGO was optimal on only
+85 % of the states. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
+policy's TTGO settings), which is not exact: :attr:`method` and :attr:`method_reason` say which
+is in use and why.
 """
 
 from __future__ import annotations
@@ -32,13 +32,19 @@ import torch
 from .._validate import check_tensor
 from ..tt.grid import Grid
 from ._batch import BatchTables, flops_per_state
-from ._single import AxisLookup, SinglePath, finite_floats
-from .projection import Projection, check_projection, project_batch, project_values
+from ._cpu import CpuPlan
+from ._domain import enforce
+from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
+from .cost import choose, predict
+from .projection import Projection, check_projection, project_array, project_batch, project_values
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
 
 #: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
 EXACT_LIMIT = 2**24
+#: Float64 bytes of the action-side matrix above which the one-state path may use its
+#: factored form (about the per-core L2 cache).
+SINGLE_DENSE_BYTES = 2**21
 _METHODS = ("auto", "exact", "ttgo")
 # Batches up to this size go through the scalar path, one state at a time.
 _SCALAR_MAX = 4
@@ -66,9 +72,11 @@ class PolicyRuntime:
         admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool``
             (natural order, unprojected states), e.g. :meth:`ttdp.dp.Problem.admissible`: a
             state whose best action is not admissible gets its best admissible one, from the
-            same exact scores (as :class:`ttdp.dp.Policy` with ``admissible``). The file does
-            not carry it (it needs the model); the caller supplies it. Calls then go through
-            the batch path (the check is a batched model call); exact method only.
+            same exact scores (as :class:`ttdp.dp.Policy` with ``admissible``; with TTGO the
+            scores of those states' every action are evaluated from the TT). A policy file
+            carries it only as data (:attr:`domain`: it needs the model);
+            ``ttdp.deploy.load_policy_file`` rebuilds it. Calls then go through the batch path
+            (the check is a batched model call).
     """
 
     def __init__(self, cores: list[torch.Tensor], state_grid: Grid, action_grid: Grid,
@@ -108,31 +116,43 @@ class PolicyRuntime:
         self._action_inv = inv
         self.rank = int(self.cores[ns].shape[0])
         self.n_actions = int(np.prod(self.action_grid_tt.shape))
-        if method == "auto":
-            method = "exact" if self.rank * self.n_actions <= EXACT_LIMIT else "ttgo"
-        self.method = method
+        self.predicted = self._predict(torch.finfo(self.cores[0].dtype).bits // 8,
+                                       getattr(ttgo, "k", 10))
+        auto, why = choose(self.predicted, self.rank * self.n_actions, EXACT_LIMIT)
+        self.method_reason = why if method == "auto" else f"method {method!r} requested"
+        self.method = auto if method == "auto" else method
         self._ttgo_config, self._ttgo = ttgo, {}
-        if method == "exact":
+        if self.method == "exact":
             self.action_matrix = self._contract_actions()
             self.action_table = self._table()
         self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
+        self._cpu: dict[torch.dtype, CpuPlan] = {}
         self._single: dict[torch.dtype, SinglePath] = {}
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
         # discrete state axes accept only their own values (no snapping to the nearest)
         self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
         self._choices = {k: set(float(v) for v in state_grid.axes[k].nodes) for k in self._discrete}
+        self._choice_arrays = {k: np.asarray(state_grid.axes[k].nodes, dtype=np.float64)
+                               for k in self._discrete}
 
     # ----- construction -------------------------------------------------------------------
     @classmethod
-    def load(cls, path: PathLike, *, method: str = "auto") -> PolicyRuntime:
+    def load(cls, path: PathLike, *, method: str = "auto",
+             admissible: Any = None) -> PolicyRuntime:
         """Read a ``.ttdp`` policy file (see :mod:`ttdp.runtime.fileformat`).
+
+        A file may declare a domain constraint (:attr:`domain`, e.g. the pushing task's: no
+        action whose step leaves the block domain). Evaluating it needs the system's model,
+        which this layer does not import: pass ``admissible``, or load with
+        ``ttdp.deploy.load_policy_file``, which rebuilds it from the file. Without either the
+        runtime acts unconstrained and :attr:`domain_enforced` is False.
 
         Raises:
             PolicyFileError: (one line) missing, corrupt or foreign file.
         """
         from .export import runtime_from_file
 
-        return runtime_from_file(path, method=method)
+        return runtime_from_file(path, method=method, admissible=admissible)
 
     @classmethod
     def from_solution(cls, solution: Any, *, projection: Any = None,
@@ -172,9 +192,24 @@ class PolicyRuntime:
     def n_action(self) -> int:
         return self.action_grid.d
 
+    @property
+    def domain(self) -> dict | None:
+        """The domain constraint the policy file declares (JSON data), or None."""
+        d = self.meta.get("domain")
+        return d if isinstance(d, dict) else None
+
+    @property
+    def domain_enforced(self) -> bool:
+        """True when actions are restricted by an ``admissible`` rule."""
+        return self.admissible is not None
+
     def describe(self) -> dict[str, Any]:
-        """Method, sizes and ranks (for reports)."""
-        return {"method": self.method, "state_grid": list(self.state_grid.shape),
+        """Method, sizes, ranks and the domain constraint's state (for reports)."""
+        dom = ("enforced" if self.admissible is not None else
+               "declared, not enforced" if self.domain is not None else "none")
+        return {"method": self.method, "method_reason": self.method_reason,
+                "predicted_seconds": dict(self.predicted), "domain_constraint": dom,
+                "state_grid": list(self.state_grid.shape),
                 "action_grid": list(self.action_grid.shape), "action_combinations":
                 self.n_actions, "rank_at_split": self.rank,
                 "ranks": [1] + [int(c.shape[2]) for c in self.cores],
@@ -187,10 +222,39 @@ class PolicyRuntime:
         if sp is None:
             npd = np.float32 if dtype == torch.float32 else np.float64
             cores = [c.numpy().astype(npd) for c in self.cores[: self.n_state]]
-            sp = SinglePath(cores, self._lookups, self.action_matrix.numpy().astype(npd),
-                            self.action_table.numpy().astype(npd))
+            mat = self._single_matrix()
+            mat = (tuple(m.numpy().astype(npd) for m in mat) if isinstance(mat, tuple)
+                   else mat.numpy().astype(npd))
+            sp = SinglePath(cores, self._lookups, mat, self.action_table.numpy().astype(npd))
             self._single[dtype] = sp
         return sp
+
+    def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
+        ns, cores = self.n_state, self.cores
+        ranks = [1] + [int(c.shape[2]) for c in cores]
+        shape = [int(c.shape[1]) for c in cores]
+        single = sum((1 if a.is_discrete else 2) * ranks[j] * ranks[j + 1]
+                     for j, a in enumerate(self.state_grid_tt.axes) if j > 0)
+        if self._factored_wins():
+            r_s, n1, r1 = ranks[ns], shape[ns], ranks[ns + 1]
+            single += r_s * n1 * r1 + r1 * (self.n_actions // n1)
+        else:
+            single += self.rank * self.n_actions
+        return predict(ranks, shape, ns, single_elements=single,
+                       batch_macs=flops_per_state(cores[:ns], self.n_actions),
+                       itemsize=itemsize, beam=int(beam))
+
+    def _factored_wins(self) -> bool:
+        """The one-state path's action side in factored form (see :func:`factored_wins`)."""
+        return self.n_action > 1 and factored_wins(self.cores[self.n_state].shape,
+                                                   self.n_actions, SINGLE_DENSE_BYTES)
+
+    def _single_matrix(self) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """The action side of the one-state path: the ``(r_s, P)`` matrix, or its factored
+        form where :func:`factored_wins` (see :class:`~ttdp.runtime._single.SinglePath`)."""
+        if not self._factored_wins():
+            return self.action_matrix
+        return factored_actions(self.cores[self.n_state :])
 
     def act_one(self, state: Any, dtype: torch.dtype = torch.float64) -> np.ndarray:
         """One action for one state, through the scalar path (no torch dispatch).
@@ -227,39 +291,65 @@ class PolicyRuntime:
             ``(N, m)`` actions in natural order, dtype and device of ``states``.
         """
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        cpu = states.device.type == "cpu"
+        if cpu and self.method == "exact":
+            return self._act_cpu(states)
         self.state_grid.check_discrete("states", states)
-        if states.shape[0] <= _SCALAR_MAX and states.device.type == "cpu" and (
-                self.method == "exact") and self.admissible is None:
+        x = project_batch(self.projection, states)[:, list(self.state_order)]
+        if self.method == "ttgo":
+            acts = self._act_ttgo(x)
+            if self.admissible is not None:
+                table = self._table().to(device=x.device, dtype=x.dtype)
+                acts = self._enforce(states, acts, lambda rows: self._eval_all(x[rows], table),
+                                     table)
+            return acts
+        tab = self._tables(x.device, x.dtype)
+        acts = tab.table[tab.best(x)]
+        if self.admissible is not None:
+            acts = self._enforce(states, acts, lambda rows: tab.vectors(x[rows]) @ tab.matrix,
+                                 tab.table)
+        return acts
+
+    def _cpu_input(self, states: torch.Tensor) -> tuple[CpuPlan, np.ndarray]:
+        """The CPU plan for ``states``' dtype and the projected states in TT order (NumPy)."""
+        dtype = torch.float64 if states.dtype == torch.float64 else torch.float32
+        arr = states.detach().numpy() if states.dtype == dtype else (
+            states.detach().to(dtype).numpy())
+        for k in self._discrete:
+            if not np.isin(arr[:, k], self._choice_arrays[k]).all():
+                self.state_grid.check_discrete("states", states)  # raises, naming the row
+        plan = self._cpu.get(dtype)
+        if plan is None:
+            plan = CpuPlan([c.to(torch.float64) for c in self.cores[: self.n_state]],
+                           self.state_grid_tt, self.action_matrix, dtype)
+            self._cpu[dtype] = plan
+        return plan, project_array(self.projection, arr, list(self.state_order))
+
+    def _act_cpu(self, states: torch.Tensor) -> torch.Tensor:
+        n = states.shape[0]
+        if n <= _SCALAR_MAX and self.admissible is None:
             # a few states: the scalar path's fixed cost is ~10x below the batch path's
             rows = [self.act_one(r, states.dtype) for r in states.tolist()]
             out = torch.from_numpy(np.stack(rows)) if rows else torch.empty(0, self.n_action)
             return out.to(states.dtype)
-        x = project_batch(self.projection, states)[:, list(self.state_order)]
-        if self.method == "ttgo":
-            return self._act_ttgo(x)
-        tab = self._tables(x.device, x.dtype)
-        acts = tab.table[tab.best(x)]
+        plan, x = self._cpu_input(states)
+        table = self._cpu_table(plan)
+        acts = torch.from_numpy(table[plan.best(x)])
         if self.admissible is not None:
-            acts = self._enforce(states, x, acts, tab)
-        return acts
+            acts = self._enforce(states.to(acts.dtype), acts,
+                                 lambda rows: torch.from_numpy(plan.scores(x[rows.numpy()])),
+                                 torch.from_numpy(table))
+        return acts if acts.dtype == states.dtype else acts.to(states.dtype)
 
-    def _enforce(self, states: torch.Tensor, x: torch.Tensor, acts: torch.Tensor,
-                 tab: BatchTables) -> torch.Tensor:
-        """Rows whose action is not admissible: the best admissible action instead."""
-        ok = self.admissible(states, acts)
-        if bool(ok.all()):
-            return acts
-        bad = (~ok).nonzero().squeeze(1)
-        p = tab.table.shape[0]
-        k = bad.numel()
-        val = tab.vectors(x[bad]) @ tab.matrix  # (k, P)
-        adm = self.admissible(states[bad].repeat_interleave(p, 0), tab.table.repeat(k, 1))
-        adm = adm.view(k, p)
-        best = val.masked_fill(~adm, -float("inf")).argmax(dim=1)
-        has = adm.any(dim=1)
-        acts = acts.clone()
-        acts[bad[has]] = tab.table[best[has]]
-        return acts
+    def _cpu_table(self, plan: CpuPlan) -> np.ndarray:
+        t = getattr(plan, "table", None)
+        if t is None:
+            t = plan.table = self.action_table.numpy().astype(plan.npd)
+        return t
+
+    def _enforce(self, states: torch.Tensor, acts: torch.Tensor, scores, table: torch.Tensor
+                 ) -> torch.Tensor:
+        return enforce(self.admissible, states, acts, scores, table)
 
     def act(self, states: Any) -> Any:
         """Actions for one state or a batch.
@@ -297,6 +387,11 @@ class PolicyRuntime:
         """``A(s, a)`` for every action of :attr:`action_table`: ``(N, n) -> (N, P)`` (exact
         method only; dtype and device of ``states``)."""
         check_tensor("states", states, (None, self.n_state), floating=True, finite=True)
+        if self.method != "exact":
+            raise ValueError(f"this runtime uses method {self.method!r}; scores need 'exact'")
+        if states.device.type == "cpu":
+            plan, x = self._cpu_input(states)
+            return torch.from_numpy(plan.scores(x)).to(states.dtype)
         self.state_grid.check_discrete("states", states)
         x = project_batch(self.projection, states)[:, list(self.state_order)]
         tab = self._tables(x.device, x.dtype)
@@ -313,6 +408,18 @@ class PolicyRuntime:
                             self.action_matrix, self.action_table, device, dtype)
             self._batch[key] = t
         return t
+
+    def _eval_all(self, x: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+        """``(k, n)`` projected states (TT order), ``(P, m)`` actions -> ``(k, P)`` TT values."""
+        from ..tt.evaluate import eval_points
+        from ..tt.tensor import TT
+
+        k, p = x.shape[0], table.shape[0]
+        tt = TT([c.to(device=x.device, dtype=x.dtype) for c in self.cores],
+                self.state_grid_tt + self.action_grid_tt)
+        acts = table[:, list(self.action_order)]
+        pts = torch.cat([x.repeat_interleave(p, 0), acts.repeat(k, 1)], dim=1)
+        return eval_points(tt, pts, out_of_range="clamp").view(k, p)
 
     def _act_ttgo(self, x: torch.Tensor) -> torch.Tensor:
         from ..optim import argmax, prepare
