@@ -49,7 +49,8 @@ def test_warm_start_cannot_hide_a_slice(seed: int) -> None:
     # A start that is right everywhere but on the slice passes a global validation test at
     # once; with the slice test the cross must find and fix the slice, or not say converged.
     start = cross(_base, GRID, eps=1e-5, seed=seed).tt
-    old = cross(_with_slice, GRID, eps=EPS, seed=seed, start=start, slice_factor=None)
+    # (the global test alone: no slice test, and no fresh-point check, which may see it too)
+    old = cross(_with_slice, GRID, eps=EPS, seed=seed, start=start, slice_factor=None, n_check=0)
     assert old.info.warm == "unchanged"  # the failure mode being guarded against
     assert _true_slice_error(old.tt) > 2 * FACTOR * EPS
 

@@ -9,90 +9,20 @@ import torch
 
 from ._cross_eval import BudgetExhausted, Evaluator
 from ._cross_tci import TCIState
+from ._cross_valid import Validation, error_bound, stratified_indices
 from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
 from .evaluate import eval_indices
 from .grid import Grid
 from .round import round as tt_round
 from .tensor import TT
 
-__all__ = ["Run"]
+__all__ = ["Run", "stratified_indices"]
 
 # A sweep that cut the validation error by less than this factor counts as weak: the next one
 # starts with global pivots (error that the local searches do not see, e.g. sparse kinks).
 _WEAK = 0.5
 # Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
 _SLICE_SAMPLE = 32
-
-
-def stratified_indices(shape: tuple[int, ...], n: int, gen: torch.Generator) -> torch.Tensor:
-    """``n`` random multi-indices ``(n, d)`` long that cover every node of every axis about
-    equally often (a Latin hypercube on the grid): column ``k`` is a random permutation of the
-    nodes ``0..n_k-1`` repeated ``ceil(n / n_k)`` times. Each point is still uniform on the grid,
-    so a mean over the set estimates the mean over the grid, and each one-node slice of an axis
-    holds at least ``n // n_k`` points."""
-    dev = gen.device
-    cols = []
-    for nk in shape:
-        reps = -(-n // nk)
-        base = torch.arange(nk, device=dev).repeat(reps)
-        # random offset, so the truncated tail does not always favour the low nodes
-        base = (base + int(torch.randint(0, nk, (1,), generator=gen, device=dev))) % nk
-        cols.append(base[torch.randperm(base.numel(), generator=gen, device=dev)[:n]])
-    return torch.stack(cols, 1)
-
-
-class _Validation:
-    """Held-out points, the values of f there, and the error of a TT on them: relative over the
-    whole set, and per one-node slice of each axis (the worst slice's RMS error relative to the
-    RMS of f over the whole set)."""
-
-    def __init__(
-        self, idx: torch.Tensor, y: torch.Tensor, max_batch: int, shape: tuple[int, ...]
-    ) -> None:
-        self.idx, self.y = idx, y
-        self.keep = torch.ones(y.shape[0], dtype=torch.bool, device=y.device)
-        self.max_batch = max_batch
-        self.scale = 0.0  # fallback denominator when f vanishes on the set
-        offsets = torch.tensor([0, *shape[:-1]], device=idx.device).cumsum(0)
-        self.sid = idx + offsets  # (N, d) flat slice id of each point on each axis
-        self.n_slices = int(sum(shape))
-        self.offsets = offsets
-        self.slice_error = math.inf
-        self.per_slice = torch.zeros(0, dtype=y.dtype, device=y.device)
-
-    def exclude(self, x: torch.Tensor) -> None:
-        """Drop points equal to multi-index ``x`` (it became a pivot, so it is not held out)."""
-        self.keep &= ~(self.idx == x).all(dim=1)
-
-    def predict(self, cores: list[torch.Tensor]) -> torch.Tensor:
-        return eval_indices(TT(cores), self.idx, max_batch=self.max_batch)
-
-    def _den(self, y: torch.Tensor) -> float:
-        den = float(torch.linalg.vector_norm(y))
-        if den == 0.0:
-            den = math.sqrt(max(y.numel(), 1)) * self.scale
-        return den
-
-    def error(self, pred: torch.Tensor) -> float:
-        """Relative error over the set; also updates :attr:`slice_error` and :attr:`worst`."""
-        y, p = self.y[self.keep], pred[self.keep]
-        diff = p - y
-        num = float(torch.linalg.vector_norm(diff))
-        den = self._den(y)
-        if den == 0.0:
-            self.slice_error = 0.0 if num == 0.0 else math.inf
-            return self.slice_error
-        # per slice: sqrt(mean of err^2 over its points) / sqrt(mean of f^2 over the whole set)
-        d = self.sid.shape[1]
-        sid = self.sid[self.keep].reshape(-1)
-        e2 = (diff * diff).repeat_interleave(d)
-        sums = torch.zeros(self.n_slices, dtype=e2.dtype, device=e2.device).index_add_(0, sid, e2)
-        counts = torch.bincount(sid, minlength=self.n_slices).to(e2.dtype)
-        rms_f = den / math.sqrt(max(y.numel(), 1))
-        per = (sums / counts.clamp_min(1.0)).sqrt() / rms_f
-        self.slice_error = float(per.max()) if per.numel() else 0.0
-        self.per_slice = per
-        return num / den
 
 
 class Run:
@@ -122,12 +52,16 @@ class Run:
         )
         rtol = 1e2 * torch.finfo(cfg.dtype).eps
         self.state = TCIState(self.grid.shape, self.ev, self.gen, rtol)
-        self.val: _Validation | None = None
+        self.val: Validation | None = None
         self.history: list[tuple[int, int, float, int]] = []
         self.sweeps = 0
         self.cores: list[torch.Tensor] | None = None
         self.error = math.inf
         self.warm: str | None = None
+        self.unchanged = StopReason.CONVERGED  # stop reason of an "unchanged" warm start
+        self.checks = 0  # convergence checks run
+        self.fails = 0  # of which disagreed
+        self.check = (math.nan, math.nan, 0)  # (error, bound, points) of the last check
 
     # ----- bookkeeping ----------------------------------------------------------------------
     def _info(self, stop: StopReason | None, ranks: tuple[int, ...]) -> CrossInfo:
@@ -145,6 +79,10 @@ class Run:
             history=tuple(self.history),
             warm=self.warm,
             slice_error=self.slice_error,
+            check_error=self.check[0],
+            check_bound=self.check[1],
+            check_points=self.check[2],
+            checks=self.checks,
         )
 
     def _measure(self) -> torch.Tensor:
@@ -244,7 +182,50 @@ class Run:
             if self.cores is not None:
                 # the state is consistent (pivots are committed only after their evaluations)
                 self._measure()
-            return self._finish(StopReason.MAX_EVALUATIONS)
+            # within eps on the validation set but not confirmed by a fresh check
+            within = self.val is not None and self.cores is not None and self._within(self.cfg.eps)
+            return self._finish(StopReason.UNCONFIRMED if within else StopReason.MAX_EVALUATIONS)
+
+    def _confirm(self, cores: list[torch.Tensor], pred: torch.Tensor) -> bool | None:
+        """The convergence check: the TT ``cores`` on fresh points (see ``CrossConfig.n_check``).
+
+        ``pred``: the TT's values on the validation set. The check points then join the
+        validation set (its error and slice errors are recomputed on the pooled set), and
+        ``True`` needs the check's bound and the pooled set to be within ``eps``.
+
+        Returns:
+            ``True`` (confirmed), ``False`` (not confirmed; the next check doubles), or ``None``
+            (the budget cannot pay for the check; nothing was evaluated).
+        """
+        cfg, val = self.cfg, self.val
+        if cfg.n_check == 0:
+            return True
+        spent = self.ev.evaluations
+        m = max(cfg.n_check, math.ceil(cfg.check_share * spent)) << self.fails
+        m = min(m, max(cfg.n_check, spent // 4))  # a check never costs more than a quarter
+        if cfg.max_evaluations is not None and spent + m > cfg.max_evaluations:
+            return None
+        idx = stratified_indices(self.grid.shape, m, self.gen)
+        y = self.ev(idx)
+        p = eval_indices(TT(cores), idx, max_batch=cfg.max_batch)
+        est, bound = error_bound(p - y, y, scale=val.scale)
+        self.checks += 1
+        self.check = (est, bound, m)
+        val.extend(idx, y)
+        self.error = val.error(torch.cat([pred, p]))
+        ok = bound <= cfg.eps and self._within(cfg.eps)
+        if not ok:
+            self.fails += 1
+        return ok
+
+    def _held_out_pivots(self, tol: float, count: int) -> int:
+        """Global pivots through the held-out points of largest error (they then leave the
+        validation set): the error a check found where the sweeps did not look."""
+        x = self.val.worst(count, tol)
+        if x.shape[0] == 0:
+            return 0
+        self.val.exclude(x)
+        return self.state.add_points(x, tol, self.cfg.max_rank)
 
     def _setup(self) -> float | None:
         """Validation set and initial index sets. Returns the scale of f (None: f is zero)."""
@@ -253,7 +234,7 @@ class Run:
         if cfg.slice_factor is not None:
             n_val = max(n_val, cfg.slice_points * max(grid.shape))
         idx = stratified_indices(grid.shape, n_val, self.gen)
-        self.val = _Validation(idx, self.ev(idx), cfg.max_batch, grid.shape)
+        self.val = Validation(idx, self.ev(idx), cfg.max_batch, grid.shape)
         y = self.val.y
         if self.start is not None and any(not bool(c.any()) for c in self.start.cores):
             self.start = None  # a zero start (e.g. a solver's V = 0) holds no pivot information
@@ -261,14 +242,17 @@ class Run:
             start = self.start
             ps = eval_indices(start, idx, max_batch=cfg.max_batch)
             den = float(torch.linalg.vector_norm(y))
-            change = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
+            self.val.scale = float(y.abs().max())
+            self.error = float(torch.linalg.vector_norm(ps - y)) / den if den > 0 else math.inf
             self.val.error(ps)  # the slice errors of the start
-            self.error = change
             if self._within(cfg.eps) and start.max_rank <= cfg.max_rank:
-                # already within eps on the held-out points: nothing to do
-                self.warm, self.error = "unchanged", change
-                self.history.append((0, self.ev.evaluations, change, start.max_rank))
-                return None
+                # within eps on the held-out points already: nothing to do if a check agrees
+                ok = self._confirm(start.cores, ps)
+                if ok is not False:
+                    self.warm = "unchanged"
+                    self.history.append((0, self.ev.evaluations, self.error, start.max_rank))
+                    self.unchanged = StopReason.CONVERGED if ok else StopReason.UNCONFIRMED
+                    return None
             self.warm = "sets"
             self.state.set_from_tt(start.cores, cfg.max_rank)
         else:
@@ -297,7 +281,7 @@ class Run:
         scale = self._setup()
         d = self.grid.d
         if self.warm == "unchanged":
-            return self._result(self.full_start, StopReason.CONVERGED)
+            return self._result(self.full_start, self.unchanged)
         if scale is None:  # zero on every sample, twice: the zero tensor
             self.state.T = [
                 torch.zeros(1, n, 1, dtype=self.dtype, device=self.device) for n in self.grid.shape
@@ -313,6 +297,7 @@ class Run:
         forward = True
         prev = None
         changed = True
+        refuted = False  # the last check disagreed and no sweep has run since
         while True:
             if changed:
                 pred = self._measure()
@@ -320,22 +305,31 @@ class Run:
             stop_cb = bool(self.callback(self._info(None, ranks))) if self.callback else False
             # A sweep that still found large residuals may have left sparse error that the
             # validation sample missed: then one more sweep must come back (nearly) empty.
-            if self._within(cfg.eps) and state.max_pivot <= check:
-                return self._finish(StopReason.CONVERGED)
+            if not refuted and self._within(cfg.eps) and state.max_pivot <= check:
+                ok = self._confirm(self.cores, pred)
+                if ok is None:
+                    return self._finish(StopReason.UNCONFIRMED)
+                if ok:
+                    return self._finish(StopReason.CONVERGED)
+                refuted = True
             if cfg.change_tol is not None and prev is not None and changed:
-                den = float(torch.linalg.vector_norm(pred))
-                change = float(torch.linalg.vector_norm(pred - prev)) / max(den, 1e-300)
-                if change < cfg.change_tol:
-                    return self._finish(StopReason.STALLED)
+                now = pred[: prev.numel()]  # the validation set only grows (by checks)
+                den = float(torch.linalg.vector_norm(now))
+                change = float(torch.linalg.vector_norm(now - prev))
+                if change / max(den, 1e-300) < cfg.change_tol:
+                    return self._finish(self._unsure(StopReason.STALLED))
             prev = pred
             if stop_cb:
                 return self._finish(StopReason.CALLBACK)
             if self.sweeps >= cfg.max_sweeps:
-                return self._finish(StopReason.MAX_SWEEPS)
+                return self._finish(self._unsure(StopReason.MAX_SWEEPS))
             state.max_pivot = 0.0
             added = 0
             h = self.history
-            checking = self._within(cfg.eps)  # only confirming: a light sweep
+            # only confirming: a light sweep (not after a check disagreed)
+            checking = self._within(cfg.eps) and not refuted
+            if refuted:  # pivots where the check saw error
+                added += self._held_out_pivots(tol, cfg.max_block)
             if not checking and cfg.slice_factor is not None and self.error <= cfg.eps:
                 # right on the whole but a slice is not: pivots through its worst fresh points
                 # (while the global error binds, the local searches are the cheaper remedy)
@@ -356,17 +350,25 @@ class Run:
             self.sweeps += 1
             forward = not forward
             changed = added > 0
-            if added == 0 and not self._within(cfg.eps):  # nothing changed: the error holds
+            if added == 0 and (refuted or not self._within(cfg.eps)):  # the error holds
                 if all(_saturated(state, b, cfg.max_rank) for b in range(1, d)):
-                    return self._finish(StopReason.MAX_RANK)
+                    return self._finish(self._unsure(StopReason.MAX_RANK))
                 if tol <= floor:
                     capped = any(state.rank(b) >= cfg.max_rank for b in range(1, d))
-                    return self._finish(StopReason.MAX_RANK if capped else StopReason.STALLED)
+                    stop = StopReason.MAX_RANK if capped else StopReason.STALLED
+                    return self._finish(self._unsure(stop))
                 # every residual seen is below tol but the error is not: look closer
                 tol = max(floor, tol * min(0.25, max(0.02, cfg.eps / self._effective())))
+            refuted = False
+
+    def _unsure(self, stop: StopReason) -> StopReason:
+        """``stop``, or ``UNCONFIRMED`` where the validation set is within eps (a check
+        disagreed, or none could run before the run had to stop)."""
+        return StopReason.UNCONFIRMED if self._within(self.cfg.eps) else stop
 
     def _global(self, tol: float, last_cost: int) -> int:
-        """Global pivots at the worst points of a fresh random sample (see ``add_points``).
+        """Global pivots at the worst points of a fresh random sample (see ``add_points``) and
+        at the held-out points of largest error.
 
         The sample costs about an eighth of the last sweep's evaluations.
         """
@@ -377,9 +379,12 @@ class Run:
         err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
         order = err.argsort(descending=True)[: cfg.kick_rank]
         order = order[err[order] > tol]
-        if order.numel() == 0:
+        held = self.val.worst(cfg.kick_rank, tol)
+        self.val.exclude(held)
+        x = torch.cat([idx[order], held])
+        if x.shape[0] == 0:
             return 0
-        return self.state.add_points(idx[order], tol, cfg.max_rank)
+        return self.state.add_points(x, tol, cfg.max_rank)
 
 
 def _saturated(state: TCIState, b: int, max_rank: int) -> bool:

@@ -4,12 +4,13 @@
 (:mod:`ttdp.tt._cross_tci`): pivots are only ever added, each costing one row and one column of
 a two-site matrix, found by a residual search on those matrices, plus global pivots through
 the worst points of a fresh random sample when the local searches stall. After every sweep the
-TT is checked on a held-out random validation set; the run stops when the relative error there
-is at most ``eps`` (and the last sweep found no large residual), then the result is recompressed
-by SVD rounding. Every grid point is evaluated at most once per run (cache), in calls of at most
+TT is checked on a held-out random validation set; when the relative error there is at most
+``eps`` (and the last sweep found no large residual), a check on fresh points must agree before
+the run stops as converged (``CrossConfig.n_check``); then the result is recompressed by SVD
+rounding. Every grid point is evaluated at most once per run (cache), in calls of at most
 ``max_batch`` points. A warm start from a previous TT takes its index sets (maxvol on its cores)
 and ranks, and usually needs a single pass of evaluations; a start already within ``eps`` comes
-back for the price of the validation set.
+back for the price of the validation set and the check.
 """
 
 from __future__ import annotations
@@ -34,7 +35,12 @@ __all__ = ["cross", "CrossConfig", "CrossInfo", "CrossResult", "StopReason"]
 class StopReason(Enum):
     """Why :func:`cross` stopped."""
 
-    CONVERGED = "converged"  # validation error <= eps on the whole set and on every slice
+    # validation error <= eps on the whole set and on every slice, and a check on fresh points
+    # agrees: its error estimate plus two standard errors is <= eps (CrossConfig.n_check)
+    CONVERGED = "converged"
+    # the validation set says eps is reached, but the fresh-point check did not agree (or could
+    # not be afforded) and the run could not go on: the result may be worse than eps
+    UNCONFIRMED = "unconfirmed"
     STALLED = "stalled"  # no residual above the noise floor found, or change below change_tol
     MAX_RANK = "max_rank"  # error > eps and the bonds that could still grow are at max_rank
     MAX_SWEEPS = "max_sweeps"
@@ -66,7 +72,19 @@ class CrossConfig:
             pivots are sought on the failing slices. ``None``: only the global error counts.
         slice_points: the validation set holds at least this many points per slice (it grows
             to ``slice_points * max(grid.shape)`` if ``n_validation`` is smaller).
-        max_evaluations: budget of real evaluations (validation included), or ``None``.
+        n_check: fewest points of the convergence check. When the validation set says eps is
+            reached, the TT is checked on a fresh Latin hypercube of
+            ``max(n_check, check_share * evaluations so far)`` points that took no part in any
+            decision of the run; ``CONVERGED`` needs the check's relative error plus two
+            standard errors (delta method, about 97.7 % one-sided) to be at most ``eps``. A
+            failed check joins the validation set, its worst points become pivots, and the next
+            check is twice as large. No sample sees error confined to a share of the grid below
+            about ``3 / n`` (``n`` fresh points): a larger check narrows that blind spot.
+            ``0``: no check (the validation set alone decides).
+        check_share: check size as a share of the evaluations spent so far (expensive runs are
+            the ones likely to hide sparse error, so they get larger checks).
+        max_evaluations: budget of real evaluations (validation and checks included), or
+            ``None``.
         change_tol: if set, also stop (``STALLED``) when the validation predictions change by
             less than this (relative) between sweeps.
         pivot_tol: first pivot threshold, in units of ``eps`` times the RMS of ``f`` on the
@@ -91,6 +109,8 @@ class CrossConfig:
     n_validation: int = 1000
     slice_factor: float | None = 4.0
     slice_points: int = 5
+    n_check: int = 500
+    check_share: float = 1 / 32
     max_evaluations: int | None = None
     change_tol: float | None = None
     pivot_tol: float = 1.0
@@ -111,6 +131,8 @@ class CrossConfig:
         if self.slice_factor is not None:
             check_positive("slice_factor", self.slice_factor)
         check_int("slice_points", self.slice_points, minimum=1)
+        check_int("n_check", self.n_check, minimum=0)
+        check_positive("check_share", self.check_share)
         check_int("seed", self.seed)
         check_positive("pivot_tol", self.pivot_tol)
         if self.pivot_check is not None:
@@ -154,6 +176,10 @@ class CrossInfo:
             already, returned as it is).
         slice_error: worst RMS error over the one-node slices of the axes on the validation
             set, relative to the RMS of ``f`` on the whole set (see ``CrossConfig.slice_factor``).
+        check_error: relative error on the last fresh-point check (``nan``: none ran).
+        check_bound: its upper bound, estimate plus two standard errors (``nan``: none ran).
+        check_points: size of the last check (``0``: none ran).
+        checks: checks run (each failed one joined the validation set).
     """
 
     evaluations: int
@@ -168,6 +194,10 @@ class CrossInfo:
     history: tuple[tuple[int, int, float, int], ...] = ()
     warm: str | None = None
     slice_error: float = math.inf
+    check_error: float = math.nan
+    check_bound: float = math.nan
+    check_points: int = 0
+    checks: int = 0
 
 
 class CrossResult(NamedTuple):
