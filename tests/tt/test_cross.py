@@ -402,15 +402,15 @@ def test_warm_start_after_a_small_change_is_one_pass():
     assert warm.sweeps == 0  # one pass over the fibers of the start's index sets
     r, n = t1.ranks, grid.shape
     fibers = sum(r[k] * n[k] * r[k + 1] for k in range(grid.d))
-    # + the validation set and the convergence check
-    assert warm.checks == 1 and warm.evaluations <= fibers + 1000 + warm.check_points
+    # + the validation set, which is also the convergence check (no sweep was decided on it)
+    assert warm.checks == 1 and warm.evaluations <= fibers + 1000
     assert warm.evaluations < 0.5 * cold.evaluations
     idx = grid.random_indices(3000, torch.Generator().manual_seed(5))
     assert _rel(eval_indices(warm_tt, idx), f2(grid.values(idx))) < 3 * eps
-    # unchanged function: the start comes back after the validation set and the check alone
+    # unchanged function: the start comes back after the validation set alone
     same_tt, same = cross(_smooth, grid, eps=eps, start=t1)
     assert same.warm == "unchanged" and same.stop_reason is StopReason.CONVERGED
-    assert same.evaluations == 1000 + same.check_points and same.check_bound <= eps
+    assert same.evaluations == 1000 and same.checks == 1 and same.check_error <= eps
     assert all(torch.equal(a, b) for a, b in zip(same_tt.cores, t1.cores, strict=True))
 
 

@@ -23,6 +23,9 @@ __all__ = ["Run", "stratified_indices"]
 _WEAK = 0.5
 # Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
 _SLICE_SAMPLE = 32
+# Held-out points become pivots only while this share of the validation set, or fewer points,
+# carries its error (sparse error, which the local searches tend to miss).
+_SPARSE = 0.02
 
 
 class Run:
@@ -203,18 +206,25 @@ class Run:
         spent = self.ev.evaluations
         m = max(cfg.n_check, math.ceil(cfg.check_share * spent)) << self.fails
         m = min(m, max(cfg.n_check, spent // 4))  # a check never costs more than a quarter
-        if cfg.max_evaluations is not None and spent + m > cfg.max_evaluations:
-            return None
-        idx = stratified_indices(self.grid.shape, m, self.gen)
-        y = self.ev(idx)
-        p = eval_indices(TT(cores), idx, max_batch=cfg.max_batch)
+        if self.sweeps == 0 and val.size >= m:
+            # no decision has rested on the validation set yet (the TT is the start's or the
+            # first pivots' interpolation): it is itself a fresh sample, and the check
+            y, p = val.y[val.keep], pred[val.keep]
+            m = val.size
+        else:
+            if cfg.max_evaluations is not None and spent + m > cfg.max_evaluations:
+                return None
+            idx = stratified_indices(self.grid.shape, m, self.gen)
+            y = self.ev(idx)
+            p = eval_indices(TT(cores), idx, max_batch=cfg.max_batch)
+            val.extend(idx, y)
+            self.error = val.error(torch.cat([pred, p]))
         est, bound = error_bound(p - y, y, scale=val.scale)
         self.checks += 1
         self.check = (est, bound, m)
-        val.extend(idx, y)
-        self.error = val.error(torch.cat([pred, p]))
-        ok = bound <= cfg.eps and self._within(cfg.eps)
-        if not ok:
+        ok = est <= cfg.eps and bound <= cfg.check_margin * cfg.eps and self._within(cfg.eps)
+        if not ok and _carriers(p - y) <= _SPARSE * m:
+            # sparse error, seen at a few points: the next check looks at twice as many
             self.fails += 1
         return ok
 
@@ -379,12 +389,20 @@ class Run:
         err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
         order = err.argsort(descending=True)[: cfg.kick_rank]
         order = order[err[order] > tol]
-        held = self.val.worst(cfg.kick_rank, tol)
+        sparse = self.val.carriers <= _SPARSE * self.val.size
+        held = self.val.worst(cfg.kick_rank if sparse else 0, tol)
         self.val.exclude(held)
         x = torch.cat([idx[order], held])
         if x.shape[0] == 0:
             return 0
         return self.state.add_points(x, tol, cfg.max_rank)
+
+
+def _carriers(diff: torch.Tensor) -> float:
+    """``(sum e^2)^2 / sum e^4``: how many points the error ``diff`` is spread over."""
+    sq = diff * diff
+    s2 = float(sq.sum())
+    return s2 * s2 / float((sq * sq).sum()) if s2 > 0.0 else 0.0
 
 
 def _saturated(state: TCIState, b: int, max_rank: int) -> bool:

@@ -104,6 +104,7 @@ class Validation:
         self.slice_error = math.inf
         self.per_slice = torch.zeros(0, dtype=y.dtype, device=y.device)
         self.abs_err = torch.zeros(0, dtype=y.dtype, device=y.device)  # |pred - y|, last error()
+        self.carriers = math.inf  # points that carry the last error (participation ratio)
 
     @property
     def size(self) -> int:
@@ -133,9 +134,14 @@ class Validation:
 
     def error(self, pred: torch.Tensor) -> float:
         """Relative error over the set; also updates :attr:`slice_error`, :attr:`per_slice` and
-        :attr:`abs_err`."""
+        :attr:`abs_err` and :attr:`carriers`."""
         diff = torch.where(self.keep, pred - self.y, 0.0)
         self.abs_err = diff.abs()
+        sq = diff * diff
+        s2 = float(sq.sum())
+        # (sum e^2)^2 / sum e^4: the number of points the error is spread over (n for equal
+        # errors everywhere, k for k equal errors and zeros elsewhere)
+        self.carriers = s2 * s2 / float((sq * sq).sum()) if s2 > 0.0 else 0.0
         y = self.y[self.keep]
         num = float(torch.linalg.vector_norm(diff))
         den = self._den(y)

@@ -36,7 +36,7 @@ class StopReason(Enum):
     """Why :func:`cross` stopped."""
 
     # validation error <= eps on the whole set and on every slice, and a check on fresh points
-    # agrees: its error estimate plus two standard errors is <= eps (CrossConfig.n_check)
+    # agrees: its estimate is <= eps and plus two standard errors <= check_margin * eps
     CONVERGED = "converged"
     # the validation set says eps is reached, but the fresh-point check did not agree (or could
     # not be afforded) and the run could not go on: the result may be worse than eps
@@ -75,14 +75,18 @@ class CrossConfig:
         n_check: fewest points of the convergence check. When the validation set says eps is
             reached, the TT is checked on a fresh Latin hypercube of
             ``max(n_check, check_share * evaluations so far)`` points that took no part in any
-            decision of the run; ``CONVERGED`` needs the check's relative error plus two
-            standard errors (delta method, about 97.7 % one-sided) to be at most ``eps``. A
-            failed check joins the validation set, its worst points become pivots, and the next
-            check is twice as large. No sample sees error confined to a share of the grid below
+            decision of the run (at the first measurement, before any sweep, the validation
+            set is such a sample and serves as the check); ``CONVERGED`` needs the check's
+            relative error to be at most ``eps`` and its upper bound, the estimate plus two
+            standard errors (delta method, about 97.7 % one-sided), at most
+            ``check_margin * eps``. A failed check joins the validation set, its worst points
+            become pivots, and if its error sat on few points, the next check is twice as large. No sample sees error confined to a share of the grid below
             about ``3 / n`` (``n`` fresh points): a larger check narrows that blind spot.
             ``0``: no check (the validation set alone decides).
         check_share: check size as a share of the evaluations spent so far (expensive runs are
             the ones likely to hide sparse error, so they get larger checks).
+        check_margin: the check's upper bound may exceed ``eps`` by this factor (``1.0``: the
+            bound itself must be within ``eps``; then more runs near ``eps`` sweep once more).
         max_evaluations: budget of real evaluations (validation and checks included), or
             ``None``.
         change_tol: if set, also stop (``STALLED``) when the validation predictions change by
@@ -110,7 +114,8 @@ class CrossConfig:
     slice_factor: float | None = 4.0
     slice_points: int = 5
     n_check: int = 500
-    check_share: float = 1 / 32
+    check_share: float = 1 / 128
+    check_margin: float = 1.25
     max_evaluations: int | None = None
     change_tol: float | None = None
     pivot_tol: float = 1.0
@@ -133,6 +138,11 @@ class CrossConfig:
         check_int("slice_points", self.slice_points, minimum=1)
         check_int("n_check", self.n_check, minimum=0)
         check_positive("check_share", self.check_share)
+        check_positive("check_margin", self.check_margin)
+        if self.check_margin < 1.0:
+            raise ValueError(
+                f"argument 'check_margin': expected a number >= 1, got {self.check_margin}"
+            )
         check_int("seed", self.seed)
         check_positive("pivot_tol", self.pivot_tol)
         if self.pivot_check is not None:
