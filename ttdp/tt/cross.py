@@ -80,8 +80,9 @@ class CrossConfig:
             relative error to be at most ``eps`` and its upper bound, the estimate plus two
             standard errors (delta method, about 97.7 % one-sided), at most
             ``check_margin * eps``. A failed check joins the validation set, its worst points
-            become pivots, and if its error sat on few points, the next check is twice as large. No sample sees error confined to a share of the grid below
-            about ``3 / n`` (``n`` fresh points): a larger check narrows that blind spot.
+            become pivots, and if its error sat on few points, the next check is twice as
+            large. No sample sees error confined to a share of the grid below about ``3 / n``
+            (``n`` fresh points, 95 %): a larger check narrows that blind spot.
             ``0``: no check (the validation set alone decides).
         check_share: check size as a share of the evaluations spent so far (expensive runs are
             the ones likely to hide sparse error, so they get larger checks).
