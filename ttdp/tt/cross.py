@@ -115,7 +115,7 @@ class CrossConfig:
     slice_factor: float | None = 4.0
     slice_points: int = 5
     n_check: int = 500
-    check_share: float = 1 / 128
+    check_share: float = 1 / 16
     check_margin: float = 1.25
     max_evaluations: int | None = None
     change_tol: float | None = None
