@@ -23,9 +23,11 @@ __all__ = ["Run", "stratified_indices"]
 _WEAK = 0.5
 # Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
 _SLICE_SAMPLE = 32
-# Held-out points become pivots only while this share of the validation set, or fewer points,
-# carries its error (sparse error, which the local searches tend to miss).
+# Error counts as sparse where at most this share of the sample, or _FEW points, carries it
+# (an estimate resting on k points has a relative standard error of about 1 / sqrt(k)); such
+# error is what the local searches and small samples miss.
 _SPARSE = 0.02
+_FEW = 10
 
 
 class Run:
@@ -63,7 +65,8 @@ class Run:
         self.warm: str | None = None
         self.unchanged = StopReason.CONVERGED  # stop reason of an "unchanged" warm start
         self.checks = 0  # convergence checks run
-        self.fails = 0  # of which disagreed
+        self.fails = 0  # of which disagreed on sparse error
+        self.sparse = False  # a validation error above eps sat on few points
         self.check = (math.nan, math.nan, 0)  # (error, bound, points) of the last check
 
     # ----- bookkeeping ----------------------------------------------------------------------
@@ -92,6 +95,8 @@ class Run:
         self.cores = self.state.cores()
         pred = self.val.predict(self.cores)
         self.error = self.val.error(pred)
+        if self.error > self.cfg.eps and _is_sparse(self.val.carriers, self.val.size):
+            self.sparse = True  # error on few held-out points: the kind a small sample misses
         ranks = self.state.ranks()
         self.history.append((self.sweeps, self.ev.evaluations, self.error, max(ranks)))
         return pred
@@ -204,7 +209,10 @@ class Run:
         if cfg.n_check == 0:
             return True
         spent = self.ev.evaluations
-        m = max(cfg.n_check, math.ceil(cfg.check_share * spent)) << self.fails
+        m = cfg.n_check
+        if self.sparse:  # the run has seen sparse error: a check in proportion to its cost
+            m = max(m, math.ceil(cfg.check_share * spent))
+        m <<= self.fails
         m = min(m, max(cfg.n_check, spent // 4))  # a check never costs more than a quarter
         if self.sweeps == 0 and val.size >= m:
             # no decision has rested on the validation set yet (the TT is the start's or the
@@ -223,9 +231,10 @@ class Run:
         self.checks += 1
         self.check = (est, bound, m)
         ok = est <= cfg.eps and bound <= cfg.check_margin * cfg.eps and self._within(cfg.eps)
-        if not ok and _carriers(p - y) <= _SPARSE * m:
+        if not ok and _is_sparse(_carriers(p - y), m):
             # sparse error, seen at a few points: the next check looks at twice as many
             self.fails += 1
+            self.sparse = True
         return ok
 
     def _held_out_pivots(self, tol: float, count: int) -> int:
@@ -389,13 +398,17 @@ class Run:
         err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
         order = err.argsort(descending=True)[: cfg.kick_rank]
         order = order[err[order] > tol]
-        sparse = self.val.carriers <= _SPARSE * self.val.size
+        sparse = _is_sparse(self.val.carriers, self.val.size)
         held = self.val.worst(cfg.kick_rank if sparse else 0, tol)
         self.val.exclude(held)
         x = torch.cat([idx[order], held])
         if x.shape[0] == 0:
             return 0
         return self.state.add_points(x, tol, cfg.max_rank)
+
+
+def _is_sparse(carriers: float, n: int) -> bool:
+    return carriers <= max(_FEW, _SPARSE * n)
 
 
 def _carriers(diff: torch.Tensor) -> float:
