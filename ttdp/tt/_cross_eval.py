@@ -42,11 +42,12 @@ def _merge(a: torch.Tensor, b: torch.Tensor, *extra: tuple[torch.Tensor, torch.T
 
 
 class PointCache:
-    """Values at grid multi-indices: two sorted key arrays (a large one and a recent one).
+    """Values at grid multi-indices: a few sorted key arrays of geometrically falling size.
 
-    A lookup is a ``searchsorted`` in each; new points are merged into the recent array, which
-    is merged into the large one when it reaches an eighth of its size, so each point is copied
-    ``O(1)`` times on average and every operation is a handful of vectorized torch calls.
+    A lookup is a ``searchsorted`` in each; a new batch of points becomes the last array and is
+    merged with the arrays before it while they are at most twice its size (a log-structured
+    merge), so each point is copied ``O(log(size / batch))`` times, and every operation is a
+    handful of vectorized torch calls.
 
     Args:
         shape: grid shape ``(n_0, ..., n_{d-1})``.
@@ -67,10 +68,9 @@ class PointCache:
             g = torch.Generator().manual_seed(0x5EED)
             mult = torch.randint(-(2**62), 2**62, (2, d), generator=g) * 2 + 1
             self._mult = mult.to(device)
-        empty_k = torch.zeros(0, dtype=torch.int64, device=device)
-        empty_v = torch.zeros(0, dtype=dtype, device=device)
-        # levels of (sorted keys, check hashes or keys again, values)
-        self._levels = [(empty_k, empty_k, empty_v), (empty_k, empty_k, empty_v)]
+        # sorted runs of (keys, check hashes or None where keys are exact, values), each less
+        # than half the size of the one before
+        self._levels: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]] = []
         self.size = 0
 
     def keys(self, idx: torch.Tensor) -> torch.Tensor:
@@ -90,10 +90,10 @@ class PointCache:
         found = torch.zeros(k0.shape[0], dtype=torch.bool, device=self.device)
         vals = torch.zeros(k0.shape[0], dtype=self.dtype, device=self.device)
         for lk, lc, lv in self._levels:
-            if lk.numel() == 0:
-                continue
             pos = torch.searchsorted(lk, k0).clamp_(max=lk.shape[0] - 1)
-            hit = (lk[pos] == k0) & (lc[pos] == k1)
+            hit = lk[pos] == k0
+            if lc is not None:  # hashed keys: the second hash must agree too
+                hit &= lc[pos] == k1
             vals = torch.where(hit, lv[pos], vals)
             found |= hit
         return found, vals
@@ -102,16 +102,17 @@ class PointCache:
         """Store new points: ``keys`` ``(n, 2)`` distinct, sorted by the first column, absent."""
         if keys.shape[0] == 0:
             return
-        (bk, bc, bv), (sk, sc, sv) = self._levels
-        k0, k1 = keys[:, 0].contiguous(), keys[:, 1]
-        if bk.shape[0] < 2**16:  # small: one level is cheapest
-            bk, bc, bv = _merge(bk, k0, (bc, k1), (bv, values))
-        else:
-            sk, sc, sv = _merge(sk, k0, (sc, k1), (sv, values))
-            if 8 * sk.shape[0] >= bk.shape[0]:
-                bk, bc, bv = _merge(bk, sk, (bc, sc), (bv, sv))
-                sk, sc, sv = sk[:0], sc[:0], sv[:0]
-        self._levels = [(bk, bc, bv), (sk, sc, sv)]
+        k0, k1 = keys[:, 0].contiguous(), keys[:, 1].contiguous()
+        levels = self._levels
+        # Levels shrink by more than half from the first to the last, so a point is copied
+        # O(log(size / batch)) times and a lookup searches O(log) sorted arrays.
+        while levels and levels[-1][0].shape[0] <= 2 * k0.shape[0]:
+            lk, lc, lv = levels.pop()
+            if self.exact:  # keys are exact: no second hash to carry
+                k0, values = _merge(lk, k0, (lv, values))
+            else:
+                k0, k1, values = _merge(lk, k0, (lc, k1), (lv, values))
+        levels.append((k0, None if self.exact else k1, values))
         self.size += keys.shape[0]
 
 
