@@ -22,6 +22,10 @@ __all__ = ["PointCache", "Evaluator", "BudgetExhausted"]
 _EXACT_LIMIT = 2**62
 
 
+# Below this many points the cache is a single sorted array.
+_ONE_RUN = 2**16
+
+
 class BudgetExhausted(Exception):
     """Raised before a call that would exceed ``max_evaluations``; no point was evaluated."""
 
@@ -105,8 +109,9 @@ class PointCache:
         k0, k1 = keys[:, 0].contiguous(), keys[:, 1].contiguous()
         levels = self._levels
         # Levels shrink by more than half from the first to the last, so a point is copied
-        # O(log(size / batch)) times and a lookup searches O(log) sorted arrays.
-        while levels and levels[-1][0].shape[0] <= 2 * k0.shape[0]:
+        # O(log(size / batch)) times and a lookup searches O(log) sorted arrays; a small cache
+        # is one array (a merge costs less than a search per extra array).
+        while levels and (levels[-1][0].shape[0] <= 2 * k0.shape[0] or self.size < _ONE_RUN):
             lk, lc, lv = levels.pop()
             if self.exact:  # keys are exact: no second hash to carry
                 k0, values = _merge(lk, k0, (lv, values))
@@ -164,8 +169,12 @@ class Evaluator:
         self.requests = 0
         self.seconds = 0.0  # wall time spent inside fn
 
-    def __call__(self, idx: torch.Tensor) -> torch.Tensor:
-        """Values at ``idx`` ``(N, d)`` long (``(N, k)`` with ``embed``) -> ``(N,)``."""
+    def __call__(self, idx: torch.Tensor, distinct: bool = False) -> torch.Tensor:
+        """Values at ``idx`` ``(N, d)`` long (``(N, k)`` with ``embed``) -> ``(N,)``.
+
+        ``distinct``: the caller guarantees that no multi-index repeats in ``idx`` (fibers of
+        distinct pivots), which skips the deduplication.
+        """
         n = idx.shape[0]
         self.requests += n
         if n == 0:
@@ -175,6 +184,16 @@ class Evaluator:
             full[:, self._embed] = idx
             idx = full
         keys = self.cache.keys(idx)
+        if distinct:
+            found, vals = self.cache.lookup(keys)
+            miss = (~found).nonzero()[:, 0]
+            if miss.numel():
+                new = self._evaluate(idx[miss])
+                vals[miss] = new
+                mk = keys[miss]
+                order = mk[:, 0].argsort()
+                self.cache.insert(mk[order], new[order])
+            return vals
         if self.cache.exact:
             ukeys, inv = torch.unique(keys[:, 0], return_inverse=True)
             ukeys = ukeys[:, None].expand(-1, 2)

@@ -141,7 +141,7 @@ class TCIState:
         T = []
         for k in range(self.d):
             pts = _points(self.L[k], self.shape[k], self.R[k + 1])
-            T.append(self.ev(pts).reshape(self.L[k].shape[0], self.shape[k], -1))
+            T.append(self.ev(pts, distinct=True).reshape(self.L[k].shape[0], self.shape[k], -1))
         self.T = T
         self._cores = [None] * self.d
 
@@ -178,7 +178,7 @@ class TCIState:
 
     def _cols(self, b: int, j: torch.Tensor, c: torch.Tensor, g: torch.Tensor) -> tuple:
         """Values and residuals of columns ``(j, c)`` of ``Pi_b``: two ``(Mr, m)`` tensors."""
-        v = self.ev(_points(self.L[b - 1], self.shape[b - 1], self._col_idx(b, j, c)))
+        v = self.ev(_points(self.L[b - 1], self.shape[b - 1], self._col_idx(b, j, c)), True)
         v = v.reshape(-1, j.shape[0])
         tb = self.T[b]
         e = v - g @ tb[:, j, c]
@@ -186,7 +186,7 @@ class TCIState:
 
     def _rows(self, b: int, a: torch.Tensor, i: torch.Tensor, g: torch.Tensor) -> tuple:
         """Values and residuals of rows ``(a, i)`` of ``Pi_b``: two ``(m, Mc)`` tensors."""
-        v = self.ev(_points(self._row_idx(b, a, i), self.shape[b], self.R[b + 1]))
+        v = self.ev(_points(self._row_idx(b, a, i), self.shape[b], self.R[b + 1]), True)
         v = v.reshape(a.shape[0], -1)
         tb = self.T[b]
         e = v - g.reshape(-1, tb.shape[0])[a * self.shape[b - 1] + i] @ tb.reshape(tb.shape[0], -1)
