@@ -194,16 +194,17 @@ class Run:
             within = self.val is not None and self.cores is not None and self._within(self.cfg.eps)
             return self._finish(StopReason.UNCONFIRMED if within else StopReason.MAX_EVALUATIONS)
 
-    def _confirm(self, cores: list[torch.Tensor], pred: torch.Tensor) -> bool | None:
+    def _confirm(self, cores: list[torch.Tensor], pred: torch.Tensor, tol: float) -> bool | None:
         """The convergence check: the TT ``cores`` on fresh points (see ``CrossConfig.n_check``).
 
-        ``pred``: the TT's values on the validation set. The check points then join the
-        validation set (its error and slice errors are recomputed on the pooled set), and
-        ``True`` needs the check's bound and the pooled set to be within ``eps``.
+        ``pred``: the TT's values on the validation set; ``tol``: the pivot threshold. If the
+        check disagrees, its points of largest error above ``tol`` (at most ``n_validation``)
+        join the validation set, which steers the sweeps (where to put pivots, when to check
+        again); the check, not that set, is the judge.
 
         Returns:
-            ``True`` (confirmed), ``False`` (not confirmed; the next check doubles), or ``None``
-            (the budget cannot pay for the check; nothing was evaluated).
+            ``True`` (confirmed), ``False`` (not confirmed), or ``None`` (the budget cannot pay
+            for the check; nothing was evaluated).
         """
         cfg, val = self.cfg, self.val
         if cfg.n_check == 0:
@@ -214,28 +215,35 @@ class Run:
             m = max(m, math.ceil(cfg.check_share * spent))
         m <<= self.fails
         m = min(m, max(cfg.n_check, spent // 4))  # a check never costs more than a quarter
-        if self.sweeps == 0 and val.size >= m:
-            # no decision has rested on the validation set yet (the TT is the start's or the
-            # first pivots' interpolation): it is itself a fresh sample, and the check
-            y, p = val.y[val.keep], pred[val.keep]
-            m = val.size
-        else:
+        fresh = not (self.sweeps == 0 and val.size >= m)
+        if fresh:
             if cfg.max_evaluations is not None and spent + m > cfg.max_evaluations:
                 return None
             idx = stratified_indices(self.grid.shape, m, self.gen)
             y = self.ev(idx)
             p = eval_indices(TT(cores), idx, max_batch=cfg.max_batch)
-            val.extend(idx, y)
-            self.error = val.error(torch.cat([pred, p]))
+        else:
+            # no decision has rested on the validation set yet (the TT is the start's or the
+            # first pivots' interpolation): it is itself a fresh sample, and the check
+            idx, y, p = val.idx[val.keep], val.y[val.keep], pred[val.keep]
+            m = val.size
         est, bound = error_bound(p - y, y, scale=val.scale)
         self.checks += 1
         self.check = (est, bound, m)
         ok = est <= cfg.eps and bound <= cfg.check_margin * cfg.eps and self._within(cfg.eps)
-        if not ok and _is_sparse(_carriers(p - y), m):
+        if ok:
+            return True
+        if _is_sparse(_carriers(p - y), m):
             # sparse error, seen at a few points: the next check looks at twice as many
             self.fails += 1
             self.sparse = True
-        return ok
+        if fresh:
+            err = (p - y).abs()
+            worst = err.argsort(descending=True)[: cfg.n_validation]
+            worst = worst[err[worst] > tol]
+            val.extend(idx[worst], y[worst])
+            self.error = val.error(torch.cat([pred, p[worst]]))
+        return False
 
     def _held_out_pivots(self, tol: float, count: int) -> int:
         """Global pivots through the held-out points of largest error (they then leave the
@@ -266,7 +274,8 @@ class Run:
             self.val.error(ps)  # the slice errors of the start
             if self._within(cfg.eps) and start.max_rank <= cfg.max_rank:
                 # within eps on the held-out points already: nothing to do if a check agrees
-                ok = self._confirm(start.cores, ps)
+                tol = cfg.pivot_tol * cfg.eps * float(y.pow(2).mean().sqrt())
+                ok = self._confirm(start.cores, ps, tol)
                 if ok is not False:
                     self.warm = "unchanged"
                     self.history.append((0, self.ev.evaluations, self.error, start.max_rank))
@@ -325,7 +334,7 @@ class Run:
             # A sweep that still found large residuals may have left sparse error that the
             # validation sample missed: then one more sweep must come back (nearly) empty.
             if not refuted and self._within(cfg.eps) and state.max_pivot <= check:
-                ok = self._confirm(self.cores, pred)
+                ok = self._confirm(self.cores, pred, tol)
                 if ok is None:
                     return self._finish(StopReason.UNCONFIRMED)
                 if ok:
