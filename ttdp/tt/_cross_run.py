@@ -7,9 +7,10 @@ import time
 
 import torch
 
+from ._cross_axes import squeeze, unsqueeze
 from ._cross_eval import BudgetExhausted, Evaluator
 from ._cross_tci import TCIState
-from ._cross_valid import Validation, error_bound, stratified_indices
+from ._cross_valid import Validation, carriers, error_bound, is_sparse, stratified_indices
 from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
 from .evaluate import eval_indices
 from .grid import Grid
@@ -23,11 +24,6 @@ __all__ = ["Run", "stratified_indices"]
 _WEAK = 0.5
 # Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
 _SLICE_SAMPLE = 32
-# Error counts as sparse where at most this share of the sample, or _FEW points, carries it
-# (an estimate resting on k points has a relative standard error of about 1 / sqrt(k)); such
-# error is what the local searches and small samples miss.
-_SPARSE = 0.02
-_FEW = 10
 
 
 class Run:
@@ -44,7 +40,7 @@ class Run:
         self.keep = keep
         self.grid = grid if len(keep) == grid.d else Grid(tuple(grid.axes[k] for k in keep))
         self.full_start = None if start is None else start.to(device, cfg.dtype).with_grid(grid)
-        self.start = None if start is None else _squeeze(self.full_start, keep, self.grid)
+        self.start = None if start is None else squeeze(self.full_start, keep, self.grid)
         self.ev = Evaluator(
             fn,
             grid,
@@ -95,7 +91,7 @@ class Run:
         self.cores = self.state.cores()
         pred = self.val.predict(self.cores)
         self.error = self.val.error(pred)
-        if self.error > self.cfg.eps and _is_sparse(self.val.carriers, self.val.size):
+        if self.error > self.cfg.eps and is_sparse(self.val.carriers, self.val.size):
             self.sparse = True  # error on few held-out points: the kind a small sample misses
         ranks = self.state.ranks()
         self.history.append((self.sweeps, self.ev.evaluations, self.error, max(ranks)))
@@ -115,7 +111,7 @@ class Run:
         tt = TT(self.cores, self.grid)
         if self.cfg.round and tt.d > 1:
             tt = self._round(tt)
-        return self._result(_unsqueeze(tt, self.keep, self.full_grid), stop)
+        return self._result(unsqueeze(tt, self.keep, self.full_grid), stop)
 
     def _result(self, tt: TT, stop: StopReason) -> CrossResult:
         return CrossResult(tt, self._info(stop, tt.ranks))
@@ -233,7 +229,7 @@ class Run:
         ok = est <= cfg.eps and bound <= cfg.check_margin * cfg.eps and self._within(cfg.eps)
         if ok:
             return True
-        if _is_sparse(_carriers(p - y), m):
+        if is_sparse(carriers(p - y), m):
             # sparse error, seen at a few points: the next check looks at twice as many
             self.fails += 1
             self.sparse = True
@@ -407,7 +403,7 @@ class Run:
         err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
         order = err.argsort(descending=True)[: cfg.kick_rank]
         order = order[err[order] > tol]
-        sparse = _is_sparse(self.val.carriers, self.val.size)
+        sparse = is_sparse(self.val.carriers, self.val.size)
         held = self.val.worst(cfg.kick_rank if sparse else 0, tol)
         self.val.exclude(held)
         x = torch.cat([idx[order], held])
@@ -416,55 +412,7 @@ class Run:
         return self.state.add_points(x, tol, cfg.max_rank)
 
 
-def _is_sparse(carriers: float, n: int) -> bool:
-    return carriers <= max(_FEW, _SPARSE * n)
-
-
-def _carriers(diff: torch.Tensor) -> float:
-    """``(sum e^2)^2 / sum e^4``: how many points the error ``diff`` is spread over."""
-    sq = diff * diff
-    s2 = float(sq.sum())
-    return s2 * s2 / float((sq * sq).sum()) if s2 > 0.0 else 0.0
-
-
 def _saturated(state: TCIState, b: int, max_rank: int) -> bool:
     rl, rb, rr = state.rank(b - 1), state.rank(b), state.rank(b + 1)
     n_l, n_r = state.shape[b - 1], state.shape[b]
     return rb >= min(max_rank, rl * n_l, n_r * rr)
-
-
-def _squeeze(tt: TT, keep: tuple[int, ...], grid: Grid) -> TT:
-    """The TT on the axes ``keep`` only: single-node cores are multiplied into a neighbour."""
-    if len(keep) == tt.d:
-        return tt
-    cores: list[torch.Tensor] = []
-    carry: torch.Tensor | None = None  # (r, r') matrix of dropped cores not yet absorbed
-    for k, c in enumerate(tt.cores):
-        if k in keep:
-            if carry is not None:
-                c = torch.einsum("ab,bnc->anc", carry, c)
-                carry = None
-            cores.append(c)
-        else:
-            m = c[:, 0, :]
-            if cores and k > keep[-1]:  # trailing singletons: absorb into the last kept core
-                cores[-1] = torch.einsum("anb,bc->anc", cores[-1], m)
-            else:
-                carry = m if carry is None else carry @ m
-    return TT(cores, grid)
-
-
-def _unsqueeze(tt: TT, keep: tuple[int, ...], grid: Grid) -> TT:
-    """Back to all axes of ``grid``: identity cores ``(r, 1, r)`` on the single-node axes."""
-    if len(keep) == grid.d:
-        return tt.with_grid(grid)
-    cores, j, r = [], 0, 1
-    for k in range(grid.d):
-        if k in keep:
-            cores.append(tt.cores[j])
-            r = tt.cores[j].shape[2]
-            j += 1
-        else:
-            eye = torch.eye(r, dtype=tt.dtype, device=tt.device)
-            cores.append(eye[:, None, :])
-    return TT(cores, grid)

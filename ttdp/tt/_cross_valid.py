@@ -17,11 +17,31 @@ import torch
 from .evaluate import eval_indices
 from .tensor import TT
 
-__all__ = ["stratified_indices", "Validation", "error_bound", "Z_CHECK"]
+__all__ = ["stratified_indices", "Validation", "error_bound", "carriers", "is_sparse", "Z_CHECK"]
 
 # One-sided normal quantile of the check: the squared error bound is the estimate plus this many
 # standard errors (2.0: about 97.7 % confidence under the normal approximation).
 Z_CHECK = 2.0
+
+# Error counts as sparse where at most this share of the sample, or _FEW points, carries it
+# (an estimate resting on k points has a relative standard error of about 1 / sqrt(k)); such
+# error is what the local searches and small samples miss.
+_SPARSE = 0.02
+_FEW = 10
+
+
+def carriers(diff: torch.Tensor) -> float:
+    """``(sum e^2)^2 / sum e^4`` of the errors ``diff`` ``(m,)``: the number of points the error
+    is spread over (``m`` for equal errors everywhere, ``k`` for ``k`` equal errors and zeros
+    elsewhere; ``0`` for no error)."""
+    sq = diff * diff
+    s2 = float(sq.sum())
+    return s2 * s2 / float((sq * sq).sum()) if s2 > 0.0 else 0.0
+
+
+def is_sparse(n_carriers: float, n: int) -> bool:
+    """Whether error spread over ``n_carriers`` of ``n`` sample points counts as sparse."""
+    return n_carriers <= max(_FEW, _SPARSE * n)
 
 
 def stratified_indices(shape: tuple[int, ...], n: int, gen: torch.Generator) -> torch.Tensor:
@@ -137,11 +157,7 @@ class Validation:
         :attr:`abs_err` and :attr:`carriers`."""
         diff = torch.where(self.keep, pred - self.y, 0.0)
         self.abs_err = diff.abs()
-        sq = diff * diff
-        s2 = float(sq.sum())
-        # (sum e^2)^2 / sum e^4: the number of points the error is spread over (n for equal
-        # errors everywhere, k for k equal errors and zeros elsewhere)
-        self.carriers = s2 * s2 / float((sq * sq).sum()) if s2 > 0.0 else 0.0
+        self.carriers = carriers(diff)
         y = self.y[self.keep]
         num = float(torch.linalg.vector_norm(diff))
         den = self._den(y)

@@ -73,19 +73,19 @@ class CrossConfig:
         slice_points: the validation set holds at least this many points per slice (it grows
             to ``slice_points * max(grid.shape)`` if ``n_validation`` is smaller).
         n_check: points of the convergence check. When the validation set says eps is
-            reached, the TT is checked on a fresh Latin hypercube of ``n_check`` points (of
-            ``max(n_check, check_share * evaluations so far)`` once the run has seen a
-            validation error above eps carried by at most 10 points or 2 % of the set: sparse
-            error, which small samples miss) that took no part in any decision of the run (at
-            the first measurement, before any sweep, the validation set is such a sample and
-            serves as the check); ``CONVERGED`` needs the check's
-            relative error to be at most ``eps`` and its upper bound, the estimate plus two
-            standard errors (delta method, about 97.7 % one-sided), at most
-            ``check_margin * eps``. A failed check joins the validation set, its worst points
-            become pivots, and if its error sat on few points, the next check is twice as
-            large. No sample sees error confined to a share of the grid below about ``3 / n``
-            (``n`` fresh points, 95 %): a larger check narrows that blind spot.
-            ``0``: no check (the validation set alone decides).
+            reached, the TT is checked on a fresh Latin hypercube that took no part in any
+            decision of the run: ``n_check`` points, or ``max(n_check, check_share *
+            evaluations so far)`` once the run has seen a validation error above eps carried
+            by at most 10 points or 2 % of the set (sparse error, which small samples miss),
+            doubled after each check that disagreed on sparse error, and never more than a
+            quarter of the evaluations so far. Before any sweep the validation set is such a
+            sample and serves as the check. ``CONVERGED`` needs the check's relative error to
+            be at most ``eps`` and its upper bound, the estimate plus two standard errors
+            (delta method, about 97.7 % one-sided), at most ``check_margin * eps``. When the
+            check disagrees, its points of largest error join the validation set (which then
+            steers the sweeps to them) and become pivots. No sample sees error confined to a
+            share of the grid below about ``3 / n`` (``n`` fresh points, 95 %): a larger check
+            narrows that blind spot. ``0``: no check (the validation set alone decides).
         check_share: check size after sparse error, as a share of the evaluations spent so far
             (the more a run has spent, the finer the structure it may have missed).
         check_margin: the check's upper bound may exceed ``eps`` by this factor (``1.0``: the
