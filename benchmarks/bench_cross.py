@@ -60,7 +60,9 @@ except Exception as exc:  # noqa: BLE001
 # (gone since numpy 2.0, and numpy is 2.x beside the pinned torch) and a Fortran compiler.
 TTPY_NOTE = (
     "ttpy 1.2.1 not installable here: its build needs numpy.distutils (removed in numpy 2.x, "
-    "the numpy beside the pinned torch) and a Fortran compiler"
+    "the numpy beside the pinned torch) and a Fortran compiler; nor is maxvolpy 0.3.8, which "
+    "would speed up tntorch's cross (its build reads numpy.__config__.lapack_opt_info, gone in "
+    "numpy 2.x)"
 )
 
 
@@ -118,7 +120,12 @@ TORCHTT_MAX_SECONDS = 150.0  # checked after each sweep (its sweeps on e take 20
 TTDP_MAX_SWEEPS = 60
 METHODS = ("ttdp", "tntorch", "teneva", "torchtt")
 # stop reasons that claim the target was met (by each method's own test)
-CLAIMS = {"ttdp": {"converged"}, "tntorch": {"eps"}, "teneva": {"e"}, "torchtt": {"converged"}}
+CLAIMS = {
+    "ttdp": {"converged"},
+    "tntorch": {"eps"},
+    "teneva": {"e", "conv"},  # conv: its cache saturated (it asks only for points it has seen)
+    "torchtt": {"converged"},
+}
 
 
 class Counter:
@@ -410,6 +417,10 @@ def run(repeats: int, threads: int, only: str) -> str:
     return render(rows, peers, notes, repeats, threads, up0, _uptime(), total, prof)
 
 
+def _ratio(q: float) -> str:
+    return f"{q:.2f}" if q >= 0.1 else f"{q:.3f}"
+
+
 def _reach(res: dict, peers: list[str], eps: float) -> list[str]:
     return [p for p in peers if _err(res[p]) <= eps]
 
@@ -443,10 +454,10 @@ def render(rows, peers, notes, repeats, threads, up0, up1, total, prof) -> str:
         f"ttdp never repeats one). Error = relative Frobenius error on the same {N_TEST:,} "
         "held-out random grid points for every method (not a library's own estimate). Stop = "
         "the method's own stop reason; `(false: error > eps)` marks a run whose own test says "
-        "it met eps (ttdp `converged`, tntorch `eps`, teneva `e`, torchtt `converged`) while "
-        "its measured error is above eps. Ratios (ttdp row): ttdp / the fewest-evaluations peer "
-        "and ttdp / the fastest peer among those whose measured error is <= eps; `-`: no peer "
-        "reaches eps.",
+        "it met eps (ttdp `converged`, tntorch `eps`, teneva `e` or `conv`, torchtt "
+        "`converged`) while its measured error is above eps. Ratios (ttdp row): ttdp / the "
+        "fewest-evaluations peer and ttdp / the fastest peer among those whose measured error "
+        "is <= eps; `-`: no peer reaches eps.",
         "",
         f"Settings: ttdp `cross(fn, grid, eps=eps, max_rank={MAX_RANK}, "
         f"max_sweeps={TTDP_MAX_SWEEPS})` (defaults otherwise: 1,000 validation points, "
@@ -473,7 +484,7 @@ def render(rows, peers, notes, repeats, threads, up0, up1, total, prof) -> str:
                     bt = min(ok, key=lambda p: res[p]["seconds"])
                     qe = r["evals"] / res[be]["evals"]
                     qt = r["seconds"] / res[bt]["seconds"]
-                    ratio_e, ratio_t = f"{qe:.2f} ({be})", f"{qt:.2f} ({bt})"
+                    ratio_e, ratio_t = f"{_ratio(qe)} ({be})", f"{_ratio(qt)} ({bt})"
                     summary.append((name, eps, qe, be, qt, bt, _err(r) <= eps))
                 else:
                     ratio_e = ratio_t = "-"
@@ -504,8 +515,8 @@ def render(rows, peers, notes, repeats, threads, up0, up1, total, prof) -> str:
         e_ok = "met" if qe <= 1 else "not met"
         t_ok = "met" if qt <= 1 else "not met"
         lines.append(
-            f"- ({name}) eps {eps:g}:{mark} evaluations {qe:.2f}x {be} ({e_ok}), "
-            f"wall time {qt:.2f}x {bt} ({t_ok})."
+            f"- ({name}) eps {eps:g}:{mark} evaluations {_ratio(qe)}x {be} ({e_ok}), "
+            f"wall time {_ratio(qt)}x {bt} ({t_ok})."
         )
     false = [
         f"({n}, {e:g}, {m}, seed {i})"
