@@ -16,7 +16,7 @@ from ttdp.dp import (
     Policy,
     Problem,
     SolverConfig,
-    StopReason,
+    SolveStop,
     solve,
 )
 from ttdp.systems import pendulum
@@ -31,7 +31,7 @@ def test_value_matches_dense(name):
     v = sol.values_on_grid()
     err = float((v - dense.values).norm() / dense.values.norm())
     assert err < REL_L2_MAX, f"{name}: relative L2 error {err:.4f}"
-    assert sol.stop_reason is StopReason.CONVERGED
+    assert sol.stop_reason is SolveStop.CONVERGED
 
 
 @pytest.mark.parametrize("name", ["pendulum", "point_mass", "hybrid_toy"])
@@ -67,10 +67,10 @@ SMALL = SolverConfig(eps_v=1e-4, eps_a=1e-4, max_rank_v=12, max_rank_a=12, n_v=2
 def test_stops_at_max_iterations_and_on_callback():
     prob = small_pendulum()
     sol = solve(prob, SMALL)
-    assert sol.stop_reason is StopReason.MAX_ITERATIONS and sol.iterations == 3
+    assert sol.stop_reason is SolveStop.MAX_ITERATIONS and sol.iterations == 3
     seen = []
     sol = solve(prob, SMALL, callback=lambda r: seen.append(r.iteration) or r.iteration == 2)
-    assert sol.stop_reason is StopReason.CALLBACK and sol.iterations == 2 and seen == [1, 2]
+    assert sol.stop_reason is SolveStop.CALLBACK and sol.iterations == 2 and seen == [1, 2]
 
 
 def test_variable_order_changes_ranks_not_values():
@@ -185,4 +185,30 @@ def test_skipped_value_update_does_not_read_as_convergence():
     skipped = [r for r in sol.history[1:] if r.sweeps_v == 0]
     assert skipped, "the set-up must produce a skipped value update"
     assert all(d > 0.0 for d in deltas), deltas
-    assert sol.stop_reason is StopReason.MAX_ITERATIONS
+    assert sol.stop_reason is SolveStop.MAX_ITERATIONS
+
+
+def test_slice_test_setting_reaches_the_crosses(monkeypatch):
+    # The solver hands its slice_factor to every cross; without the slice test the value still
+    # matches the run with it (the pendulum has no thin slice the global test could miss).
+    import ttdp.dp.solver as solver_mod
+
+    seen = []
+    real = solver_mod.cross
+
+    def spy(*args, **kw):
+        seen.append(kw.get("slice_factor", "missing"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(solver_mod, "cross", spy)
+    prob = small_pendulum()
+    cfg = SMALL.replace(max_iterations=8)
+    a = solve(prob, cfg)
+    assert set(seen) == {4.0}
+    seen.clear()
+    b = solve(prob, cfg.replace(slice_factor=None))
+    assert seen and set(seen) == {None}
+    va, vb = a.values_on_grid(), b.values_on_grid()
+    assert float((va - vb).norm() / va.norm()) < 1e-2
+    with pytest.raises(ValueError, match="slice_factor"):
+        SolverConfig(slice_factor=-1.0)

@@ -23,7 +23,6 @@ whose state is checkpointed, so a resumed run reproduces the uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 import warnings
 from collections.abc import Callable
@@ -31,6 +30,7 @@ from typing import NamedTuple
 
 import torch
 
+from .._io import PathLike
 from ..optim import argmax, prepare
 from ..tt.create import zeros
 from ..tt.cross import cross
@@ -41,14 +41,13 @@ from ..tt.tensor import TT
 from ._cache import RowCache, flat_index
 from .checkpoint import Checkpoint, check_compatible, load_checkpoint, save_checkpoint
 from .config import SolverConfig
-from .history import IterationRecord, StopReason
+from .history import IterationRecord, SolveStop
 from .problem import Problem, ProblemError
 from .solution import Solution
 
 __all__ = ["solve", "Callback", "CrossAccuracyWarning"]
 
 Callback = Callable[[IterationRecord], "bool | None"]
-PathLike = str | os.PathLike
 _SEED_HIGH = 2**31 - 1
 # Flat state indices must fit in int64 for the policy cache.
 _MAX_CACHE_STATES = 2**62
@@ -134,7 +133,8 @@ class _Context:
         """TT-Cross of ``fn`` on ``grid``, warm-started from ``start`` where that helps."""
         cfg = self.cfg
         kw = dict(eps=eps, max_rank=max_rank, max_sweeps=max_sweeps, seed=seed,
-                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device)
+                  max_batch=cfg.max_batch, dtype=self.dtype, device=self.device,
+                  slice_factor=cfg.slice_factor)
         if cfg.kick_rank is not None:
             kw["kick_rank"] = cfg.kick_rank
         # A zero TT (V^0) carries no pivot information: start such a cross cold.
@@ -149,10 +149,14 @@ class _Context:
         res = cross(fn, grid, start=start, **kw)
         evals, sweeps = int(res.info.evaluations), int(res.info.sweeps)
         if start is not None and not res.info.error <= cfg.retry_factor * eps:
-            # The warm start misled the cross (its validation error says so): redo it cold.
-            res = cross(fn, grid, start=None, **kw)
-            evals += int(res.info.evaluations)
-            sweeps += int(res.info.sweeps)
+            # The warm start misled the cross (its validation error says so): redo it cold, and
+            # keep whichever is more accurate (measured on `paper`: a cold cross that runs out
+            # of sweeps can be 30x worse than the warm one it replaced).
+            cold = cross(fn, grid, start=None, **kw)
+            evals += int(cold.info.evaluations)
+            sweeps += int(cold.info.sweeps)
+            if cold.info.error <= res.info.error:
+                res = cold
         unchanged = res.info.warm == "unchanged"
         return _Fit(res.tt.with_grid(grid), evals, sweeps, float(res.info.error), unchanged)
 
@@ -375,10 +379,10 @@ def solve(
     warned: set[str] = set()
     while stop is None:
         if history and history[-1].delta <= cfg.delta_max:
-            stop = StopReason.CONVERGED
+            stop = SolveStop.CONVERGED
             break
         if k >= cfg.max_iterations:
-            stop = StopReason.MAX_ITERATIONS
+            stop = SolveStop.MAX_ITERATIONS
             break
         k += 1
         v, a, rec = _iteration(ctx, v, a, k, rng)
@@ -392,7 +396,7 @@ def solve(
                                       total_seconds=rec.total_seconds + secs["checkpoint"])
             history[-1] = rec
         if callback is not None and callback(rec):
-            stop = StopReason.CALLBACK
+            stop = SolveStop.CALLBACK
     _check_accuracy(cfg, history, warned, final=True)
     if checkpoint is not None:
         save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, stop), checkpoint)
