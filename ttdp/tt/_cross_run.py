@@ -73,7 +73,7 @@ class Run:
             sweeps=self.sweeps,
             ranks=ranks,
             seconds=time.perf_counter() - self.t0,
-            error=self.error,
+            error=self._reported(),
             stop_reason=stop,
             requests=ev.requests,
             fn_calls=ev.calls,
@@ -94,7 +94,7 @@ class Run:
         if self.error > self.cfg.eps and is_sparse(self.val.carriers, self.val.size):
             self.sparse = True  # error on few held-out points: the kind a small sample misses
         ranks = self.state.ranks()
-        self.history.append((self.sweeps, self.ev.evaluations, self.error, max(ranks)))
+        self.history.append((self.sweeps, self.ev.evaluations, self._reported(), max(ranks)))
         return pred
 
     def _finish(self, stop: StopReason) -> CrossResult:
@@ -113,6 +113,14 @@ class Run:
             tt = self._round(tt)
         return self._result(unsqueeze(tt, self.keep, self.full_grid), stop)
 
+    def _reported(self) -> float:
+        """The error reported in ``CrossInfo``: over the uniformly drawn validation points (the
+        points a failed check added for their error steer the run, but would bias it)."""
+        v = self.val
+        if v is None or bool(v.uniform.all()):
+            return self.error
+        return v.uniform_error
+
     def _result(self, tt: TT, stop: StopReason) -> CrossResult:
         return CrossResult(tt, self._info(stop, tt.ranks))
 
@@ -120,14 +128,15 @@ class Run:
         limit = max(self.cfg.eps, self.error)
         factor = self.cfg.slice_factor
         slice_limit = math.inf if factor is None else max(factor * self.cfg.eps, self.slice_error)
-        before = self.val.slice_error, self.val.per_slice
+        val = self.val
+        before = val.slice_error, val.per_slice, val.uniform_error
         for frac in (0.5, 0.1, 0.0):
             cand = tt_round(tt, self.cfg.eps * frac, self.cfg.max_rank)
             err = self.val.error(self.val.predict(cand.cores))
             if err <= limit and self.val.slice_error <= slice_limit:
                 self.error = err
                 return cand
-        self.val.slice_error, self.val.per_slice = before
+        val.slice_error, val.per_slice, val.uniform_error = before
         return tt
 
     @property

@@ -125,6 +125,9 @@ class Validation:
         self.per_slice = torch.zeros(0, dtype=y.dtype, device=y.device)
         self.abs_err = torch.zeros(0, dtype=y.dtype, device=y.device)  # |pred - y|, last error()
         self.carriers = math.inf  # points that carry the last error (participation ratio)
+        # points drawn uniformly (the Latin hypercube), not added for their error by extend()
+        self.uniform = torch.ones(y.shape[0], dtype=torch.bool, device=y.device)
+        self.uniform_error = math.inf  # relative error over the kept uniform points
 
     @property
     def size(self) -> int:
@@ -137,10 +140,12 @@ class Validation:
         self.keep &= ~(self.idx[:, None, :] == x[None]).all(dim=2).any(dim=1)
 
     def extend(self, idx: torch.Tensor, y: torch.Tensor) -> None:
-        """Add held-out points ``idx`` ``(m, d)`` with values ``y`` ``(m,)``."""
+        """Add held-out points ``idx`` ``(m, d)`` with values ``y`` ``(m,)``, chosen for their
+        error: they steer the run, but :attr:`uniform_error` leaves them out."""
         self.idx = torch.cat([self.idx, idx])
         self.y = torch.cat([self.y, y])
         self.keep = torch.cat([self.keep, torch.ones_like(y, dtype=torch.bool)])
+        self.uniform = torch.cat([self.uniform, torch.zeros_like(y, dtype=torch.bool)])
         self.sid = torch.cat([self.sid, idx + self.offsets])
 
     def predict(self, cores: list[torch.Tensor]) -> torch.Tensor:
@@ -153,14 +158,18 @@ class Validation:
         return den
 
     def error(self, pred: torch.Tensor) -> float:
-        """Relative error over the set; also updates :attr:`slice_error`, :attr:`per_slice` and
-        :attr:`abs_err` and :attr:`carriers`."""
+        """Relative error over the set; also updates :attr:`slice_error`, :attr:`per_slice`,
+        :attr:`abs_err`, :attr:`carriers` and :attr:`uniform_error`."""
         diff = torch.where(self.keep, pred - self.y, 0.0)
         self.abs_err = diff.abs()
         self.carriers = carriers(diff)
         y = self.y[self.keep]
         num = float(torch.linalg.vector_norm(diff))
         den = self._den(y)
+        uni = self.keep & self.uniform
+        den_u = self._den(self.y[uni])
+        num_u = float(torch.linalg.vector_norm(diff[uni]))
+        self.uniform_error = num_u / den_u if den_u > 0 else (0.0 if num_u == 0 else math.inf)
         if den == 0.0:
             self.slice_error = 0.0 if num == 0.0 else math.inf
             return self.slice_error

@@ -178,7 +178,8 @@ class CrossInfo:
         sweeps: passes over the bonds done.
         ranks: ``(1, r_1, ..., r_{d-1}, 1)`` of the returned (or current) TT.
         seconds: wall time since the start of the run.
-        error: relative error on the validation set (``inf`` if nothing was built).
+        error: relative error on the validation set's uniformly drawn points (``inf`` if
+            nothing was built; points a failed check added for their error are left out).
         stop_reason: why it stopped; ``None`` while running.
         requests: points requested including cache hits.
         fn_calls: calls of ``fn`` (each at most ``max_batch`` points).
