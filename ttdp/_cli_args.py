@@ -131,8 +131,13 @@ def file_named(suffix: str):
     return parse
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``ttdp`` argument parser (all commands; builds without importing torch)."""
+def build_parser(extend_train=None) -> argparse.ArgumentParser:
+    """The ``ttdp`` argument parser (all commands; builds without importing torch).
+
+    Args:
+        extend_train: optional ``f(train_subparser)`` that adds more ``train`` options (the
+            generated ``--solver.*`` options, which need the configuration and so torch).
+    """
     ap = Parser(
         prog="ttdp",
         description="Tensor-train dynamic programming for hybrid robot control (planar pushing).",
@@ -162,6 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-episodes", type=bounded_int(1, MAX_EPISODES), default=None,
                    help="episodes of the periodic evaluation")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
+    if extend_train is not None:
+        extend_train(t)
 
     e = sub.add_parser("evaluate", help="closed-loop success rates from seeded starts")
     e.add_argument("run", type=path, metavar="RUN_DIR")

@@ -44,6 +44,40 @@ def _task_and_preset(system: str, name: str | None):
         raise UsageError(_first_line(exc)) from None
 
 
+class _QuietParser(argparse.ArgumentParser):
+    """A parser that raises instead of printing usage (for peeking at the task and preset)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise ValueError(message)
+
+
+def _solver_options(argv: list[str]):
+    """``train``'s generated ``--solver.PATH`` options, listing the values of the preset named
+    on the command line (or of the task's default preset; SolverConfig's own without a task)."""
+
+    def extend(t: argparse.ArgumentParser) -> None:
+        from ._cli_config import add_solver_options
+        from .dp import SolverConfig
+
+        pre = _QuietParser(add_help=False)
+        pre.add_argument("system", nargs="?")
+        pre.add_argument("--preset", default=None)
+        try:
+            known, _ = pre.parse_known_args(argv[argv.index("train") + 1:])
+        except ValueError:  # the real parser reports it
+            known = argparse.Namespace(system=None, preset=None)
+        cfg, where = SolverConfig(), "SolverConfig's own (no task named)"
+        if known.system:
+            try:
+                task, name, preset = _task_and_preset(known.system, known.preset)
+                cfg, where = preset.solver, f"preset {name!r} of task {task.name!r}"
+            except UsageError:
+                pass  # reported when the command runs
+        add_solver_options(t, cfg.to_dict(), where)
+
+    return extend
+
+
 def _cmd_train(a: argparse.Namespace) -> int:
     import dataclasses
 
@@ -70,6 +104,15 @@ def _cmd_train(a: argparse.Namespace) -> int:
         changes["max_iterations"] = a.iterations
     if changes:
         preset = dataclasses.replace(preset, solver=preset.solver.replace(**changes))
+    from ._cli_config import solver_from_options
+
+    try:
+        solver, given = solver_from_options(preset.solver, a)
+    except (ValueError, TypeError) as exc:
+        opts = [f"--{k}" for k, v in vars(a).items() if k.startswith("solver.") and v is not None]
+        raise UsageError(f"argument {', '.join(opts)}: {_first_line(exc)}") from None
+    if given:
+        preset = dataclasses.replace(preset, solver=solver)
     for flag, field in (("eval_every", "eval_every"), ("eval_episodes", "eval_episodes")):
         if getattr(a, flag) is not None:
             if not hasattr(preset, field):
@@ -266,7 +309,9 @@ _COMMANDS = {
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ttdp`` command; returns the exit code."""
-    ap = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # The --solver.* options of train come from the configuration (torch): only for train.
+    ap = build_parser(_solver_options(argv) if "train" in argv else None)
     a = ap.parse_args(argv)
     if a.version:
         from . import __version__

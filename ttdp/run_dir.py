@@ -1,9 +1,11 @@
 """Reading a run directory of any registered task: ``run.json``, solution, history, policy.
 
 :func:`read_run` rebuilds the run's task and preset from ``run.json`` (format ``ttdp.run``
-version 1; another version is refused with a message naming it), :func:`load_solution` and
-:func:`load_policy` give its solution and feedback law, :func:`evaluate_run` evaluates a policy
-by the task's protocol. Writing (training, resuming) is :mod:`ttdp.runs`.
+version 1; another version is refused with a message naming it): the preset's solver
+configuration and periodic-evaluation settings are the resolved ones stored there.
+:func:`load_solution` and :func:`load_policy` give its solution and feedback law,
+:func:`evaluate_run` evaluates a policy by the task's protocol. Writing (training, resuming)
+is :mod:`ttdp.runs`.
 """
 
 from __future__ import annotations
@@ -156,9 +158,16 @@ def read_run(path: str | os.PathLike) -> RunInfo:
         over = d.get("solver_overrides", {})
         if not isinstance(over, dict):
             raise ValueError(f"'solver_overrides' must be an object, got {type(over).__name__}")
-        if over:
-            merged = {**preset.solver.to_dict(), **over}
-            preset = replace(preset, solver=SolverConfig.from_dict(merged))
+        # The resolved configuration stored with the run is authoritative (the preset in code
+        # may have been retuned since); files without it take the preset plus the overrides.
+        stored = d.get("solver")
+        base = SolverConfig.from_dict(stored).to_dict() if isinstance(stored, dict) else (
+            preset.solver.to_dict())
+        if over or isinstance(stored, dict):
+            preset = replace(preset, solver=SolverConfig.from_dict({**base, **over}))
+        for key in ("eval_every", "eval_episodes"):
+            if hasattr(preset, key) and isinstance(d.get(key), int):
+                preset = replace(preset, **{key: d[key]})
         fp = d.get("fingerprint")
         if fp is not None and not isinstance(fp, str):
             raise ValueError(f"'fingerprint' must be a string, got {fp!r}")

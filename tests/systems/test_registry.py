@@ -138,3 +138,38 @@ def test_run_json_of_another_version_is_refused_by_name(line_task, tmp_path):
     (run / "run.json").write_text(json.dumps({**d, "version": 2}))
     with pytest.raises(RunError, match="format version 2"):
         read_run(run)
+
+
+def test_solver_options_are_generated_listed_and_stored(line_task, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "line_test", "--help"])
+    out = capsys.readouterr().out
+    for opt in ("--solver.value.eps", "--solver.ttgo.k", "--solver.warm.enabled"):
+        assert opt in out
+    assert "(default: 0.0001)" in out  # the preset's eps, not SolverConfig's own
+    run = tmp_path / "run"
+    argv = ["train", "line_test", "--out", str(run), "--quiet", "--solver.value.max_rank", "5",
+            "--solver.advantage.eps", "2e-4", "--solver.cache_policy", "false"]
+    assert main(argv) == 0
+    stored = json.loads((run / "run.json").read_text())["solver"]
+    assert stored["value"]["max_rank"] == 5 and stored["advantage"]["eps"] == 2e-4
+    cfg = read_run(run).preset.solver
+    assert cfg == SolverConfig.from_dict(stored) and cfg.cache_policy is False
+    # bad values exit 2, naming the option
+    assert main(["train", "line_test", "--out", str(tmp_path / "x"),
+                 "--solver.value.eps", "-1"]) == 2
+    assert "--solver.value.eps" in capsys.readouterr().err
+
+
+def test_a_run_reloads_its_stored_configuration_not_the_code_preset(tmp_path):
+    register(LINE)
+    try:
+        run = tmp_path / "run"
+        assert main(["train", "line_test", "--out", str(run), "--quiet"]) == 0
+        stored = read_run(run).preset.solver
+        retuned = Task(**{**LINE.__dict__, "presets": {"tiny": LinePreset(
+            solver=SolverConfig(value={"eps": 0.05}, max_iterations=3))}})
+        register(retuned, replace=True)
+        assert read_run(run).preset.solver == stored != retuned.preset().solver
+    finally:
+        unregister(LINE.name)

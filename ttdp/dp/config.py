@@ -21,7 +21,7 @@ from ..tt.cross import CrossConfig
 from ..tt.warm import WarmConfig
 from .problem import RewardScaling
 
-__all__ = ["SolverConfig", "ConfigMismatch", "RESUME_FREE_FIELDS", "LEGACY_FIELDS"]
+__all__ = ["SolverConfig", "ConfigMismatch", "RESUME_FREE_FIELDS", "LEGACY_FIELDS", "flatten"]
 
 # Fields a resumed run may change: they only decide when to stop or where to compute.
 RESUME_FREE_FIELDS = frozenset({"max_iterations", "delta_max", "device", "max_batch"})
@@ -193,9 +193,9 @@ class SolverConfig:
     def check_resumable(self, other: dict[str, Any], what: str = "checkpoint") -> None:
         """Raise :class:`ConfigMismatch` if ``other`` (a :meth:`to_dict`, in either layout)
         differs in a field that changes the iterates (anything but ``RESUME_FREE_FIELDS``)."""
-        mine = _flat(self.to_dict())
+        mine = flatten(self.to_dict())
         # A field the stored config lacks (written before the field existed) had its default.
-        theirs = _flat(SolverConfig.from_dict(other).to_dict())
+        theirs = flatten(SolverConfig.from_dict(other).to_dict())
         diff = sorted(k for k in set(mine) | set(theirs)
                       if k not in RESUME_FREE_FIELDS and not _set_by_solver(k)
                       and mine.get(k) != theirs.get(k))
@@ -231,11 +231,12 @@ def _part(name: str, d: dict[str, Any], base: Any = None) -> Any:
     return dataclasses.replace(_default_part(name) if base is None else base, **d)
 
 
-def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"value": {"eps": 1e-3}} -> {"value.eps": 1e-3}`` (nested dicts only)."""
     out: dict[str, Any] = {}
     for k, v in d.items():
         if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
+            out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[prefix + k] = v
     return out
