@@ -244,7 +244,7 @@ def _category(key: tuple) -> str | None:
         return "the function itself"
     if base == "_cross_eval.py":
         return "evaluator: checks, chunking" if name in ("_evaluate", "_check") else "point cache"
-    if base in ("evaluate.py", "_kernels.py"):
+    if base in ("evaluate.py", "kernels.py", "_kernels.py"):
         return "TT at sample points (validation, checks)"
     if base == "_cross_tci.py":
         if name in ("core", "cores", "skeleton"):
