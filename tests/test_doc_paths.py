@@ -23,10 +23,15 @@ def test_cited_repository_files_exist():
     assert not missing, "cited files that do not exist:\n" + "\n".join(missing)
 
 
+# Machine paths and the upstream spec's name, assembled so this file does not match itself.
+_OUTSIDE = re.compile("(?<![\\w.])(" + "|".join(["/" + "work/", "/" + "home/",
+                                                   "design/" + r"pusher_slider\.md"]) + ")")
+
+
 def test_no_citation_outside_the_repository():
     bad = []
     for f in PRODUCT:
         for line in f.read_text().splitlines():
-            if re.search(r"(?<![\w.])(/work/|/home/|design/pusher_slider\.md)", line):
+            if _OUTSIDE.search(line):
                 bad.append(f"{f.relative_to(REPO)}: {line.strip()}")
     assert not bad, "\n".join(bad)

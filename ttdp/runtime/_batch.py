@@ -33,7 +33,7 @@ _SCORE_BUDGET = 2**21
 _MIN_CHUNK, _MAX_CHUNK = 256, 4096
 
 
-def _left_table(cores: list[torch.Tensor]) -> int:
+def left_axes(cores: list[torch.Tensor]) -> int:
     """Number of leading state axes to merge into one table (at least 1)."""
     k, size = 1, cores[0].shape[1]
     while k < min(len(cores), _MAX_LEFT_AXES):
@@ -57,7 +57,7 @@ class BatchTables:
     def __init__(self, cores: list[torch.Tensor], grid: Grid, matrix: torch.Tensor,
                  table: torch.Tensor, device: torch.device, dtype: torch.dtype) -> None:
         self.grid, self.dtype = grid, dtype
-        k = _left_table(cores)
+        k = left_axes(cores)
         left = cores[0][0]  # (n_0, r_1)
         for c in cores[1:k]:
             left = torch.einsum("ar,rbs->abs", left, c).reshape(-1, c.shape[2])

@@ -32,14 +32,13 @@ import torch
 import torch.nn.functional as F
 
 from ..tt.grid import Axis, Grid
+from ._batch import LEFT_BUDGET
+from ._batch import left_axes as _n_left
 
 __all__ = ["CpuPlan", "LEFT_BUDGET", "RIGHT_BUDGET"]
 
-#: Most elements of the leading-axes table (16 MiB in float64).
-LEFT_BUDGET = 2**21
 #: Most elements of the action-side matrix merged with a discrete last state axis.
 RIGHT_BUDGET = 2**25
-_MAX_LEFT_AXES = 3
 # Elements of one block of scores (the final GEMMs run in blocks of rows, 16 MiB in float64:
 # in cache for the argmax), and the block bounds.
 _SCORE_BUDGET = 2**21
@@ -107,16 +106,6 @@ def _mm(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
         torch.mm(torch.from_numpy(a), torch.from_numpy(b), out=torch.from_numpy(out))
     else:
         np.matmul(a, b, out=out)
-
-
-def _n_left(cores: list[torch.Tensor]) -> int:
-    k, size = 1, cores[0].shape[1]
-    while k < min(len(cores), _MAX_LEFT_AXES):
-        nxt = size * cores[k].shape[1]
-        if nxt * cores[k].shape[2] > LEFT_BUDGET:
-            break
-        k, size = k + 1, nxt
-    return k
 
 
 class CpuPlan:
