@@ -112,3 +112,39 @@ def test_admissible_must_be_callable():
     _, _, sol, _ = tiny_solutions("hybrid_toy")
     with pytest.raises(TypeError, match="admissible"):
         Policy(sol, admissible=3)
+
+
+def test_constraint_enforce_refuses_mismatched_shapes():
+    from ttdp.dp.constraint import enforce
+
+    def allow(s, a):
+        return torch.ones(s.shape[0], dtype=torch.bool)
+
+    acts, table = torch.zeros(3, 2), torch.zeros(5, 2)
+    with pytest.raises(ValueError, match="'acts', 'table'"):
+        enforce(allow, torch.zeros(3, 4), acts, lambda r: None, torch.zeros(5, 3))
+    with pytest.raises(ValueError, match="'states'"):
+        enforce(allow, torch.zeros(2, 4), acts, lambda r: None, table)
+
+
+def test_constraint_enforce_chunks_give_the_same_actions():
+    # Chunked by max_pairs or all at once, and with fewer candidates than nodes admissible
+    # (the fallback over every node): the same best admissible node per row.
+    from ttdp.dp.constraint import CANDIDATES, enforce
+
+    g = torch.Generator().manual_seed(3)
+    p = 2 * CANDIDATES + 7
+    table = torch.rand(p, 2, generator=g)
+    vals = torch.rand(40, p, generator=g)
+    states = torch.rand(40, 1, generator=g)
+
+    def admissible(s, a):  # rows with s < 0.3 allow only the worst-scoring half of the nodes
+        return (a[:, 0] < 0.5) | (s[:, 0] >= 0.3)
+
+    acts = table[vals.argmax(1)]
+    a1 = enforce(admissible, states, acts, lambda r: vals[r], table)
+    a2 = enforce(admissible, states, acts, lambda r: vals[r], table, max_pairs=3 * p)
+    torch.testing.assert_close(a1, a2)
+    want = vals.masked_fill(~admissible(states.repeat_interleave(p, 0), table.repeat(40, 1))
+                            .view(40, p), -float("inf")).argmax(1)
+    torch.testing.assert_close(a1, table[want])

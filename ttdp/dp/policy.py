@@ -4,7 +4,6 @@ restricted to admissible actions (those whose step stays in the domain)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -15,13 +14,12 @@ from .._validate import check_int, check_tensor
 from ..optim import Prepared, argmax, prepare
 from ..tt.evaluate import point_slices
 from ..tt.tensor import TT
+from .constraint import enforce
 from .problem import ProjectFn
 from .solution import Solution
 
 __all__ = ["Policy"]
 
-# Action nodes (best first by A) whose step is checked before falling back to all of them.
-_CANDIDATES = 32
 
 AdmissibleFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -177,37 +175,10 @@ class Policy:
         return v @ suffix
 
     def _enforce(self, raw: torch.Tensor, x: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
-        """Replace inadmissible actions by the best admissible action node (exact search)."""
-        ok = self.admissible(raw, acts)
-        if bool(ok.all()):
-            return acts
-        acts = acts.clone()
-        bad = (~ok).nonzero().squeeze(1)
-        all_a, _ = self._action_table(x.device, x.dtype)
-        m_all = all_a.shape[0]
-        per = max(1, self.max_batch // m_all)
-        top = min(_CANDIDATES, m_all)
-        for start in range(0, bad.numel(), per):
-            rows = bad[start : start + per]
-            k = rows.numel()
-            val = self._scores(x[rows])
-            # The model is only stepped for the best few nodes of each state (in order of A);
-            # the rows with none of them admissible check every node.
-            cand = val.topk(top, dim=1).indices
-            adm = self.admissible(raw[rows].repeat_interleave(top, 0),
-                                  all_a[cand.reshape(-1)]).view(k, top)
-            has = adm.any(dim=1)
-            first = adm.to(torch.int8).argmax(dim=1)
-            acts[rows[has]] = all_a[cand[has, first[has]]]
-            rest = (~has).nonzero().squeeze(1)
-            if rest.numel() and top < m_all:
-                r = rows[rest]
-                adm = self.admissible(raw[r].repeat_interleave(m_all, 0),
-                                      all_a.repeat(r.numel(), 1)).view(r.numel(), m_all)
-                best = val[rest].masked_fill(~adm, -math.inf).argmax(dim=1)
-                got = adm.any(dim=1)
-                acts[r[got]] = all_a[best[got]]
-        return acts
+        """Replace inadmissible actions by the best admissible action node (exact scores)."""
+        table, _ = self._action_table(x.device, x.dtype)
+        return enforce(self.admissible, raw, acts, lambda rows: self._scores(x[rows]), table,
+                       max_pairs=self.max_batch)
 
     __call__ = act
 

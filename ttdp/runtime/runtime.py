@@ -30,10 +30,10 @@ import numpy as np
 import torch
 
 from .._validate import check_tensor
+from ..dp.constraint import enforce
 from ..tt.grid import Grid
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
-from ._domain import enforce
 from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
 from .cost import choose, predict
 from .projection import Projection, check_projection, project_array, project_batch, project_values
