@@ -136,7 +136,8 @@ def build_parser(extend_train=None) -> argparse.ArgumentParser:
 
     Args:
         extend_train: optional ``f(train_subparser)`` that adds more ``train`` options (the
-            generated ``--solver.*`` options, which need the configuration and so torch).
+            generated ``--solver.*``, ``--params.*``, ... options, which need the configuration
+            and so torch).
     """
     ap = Parser(
         prog="ttdp",

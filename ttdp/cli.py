@@ -51,12 +51,13 @@ class _QuietParser(argparse.ArgumentParser):
         raise ValueError(message)
 
 
-def _solver_options(argv: list[str]):
-    """``train``'s generated ``--solver.PATH`` options, listing the values of the preset named
-    on the command line (or of the task's default preset; SolverConfig's own without a task)."""
+def _config_options(argv: list[str]):
+    """``train``'s generated options (``--solver.value.eps``, ``--params.mu_p``, ...: every
+    scalar field of the task's preset), listing the values of the preset named on the command
+    line (or of the task's default preset; SolverConfig's own fields without a task)."""
 
     def extend(t: argparse.ArgumentParser) -> None:
-        from ._cli_config import add_solver_options
+        from ._cli_config import add_config_options
         from .dp import SolverConfig
 
         pre = _QuietParser(add_help=False)
@@ -66,14 +67,15 @@ def _solver_options(argv: list[str]):
             known, _ = pre.parse_known_args(argv[argv.index("train") + 1:])
         except ValueError:  # the real parser reports it
             known = argparse.Namespace(system=None, preset=None)
-        cfg, where = SolverConfig(), "SolverConfig's own (no task named)"
         if known.system:
             try:
                 task, name, preset = _task_and_preset(known.system, known.preset)
-                cfg, where = preset.solver, f"preset {name!r} of task {task.name!r}"
+                add_config_options(t, preset, f"preset {name!r} of task {task.name!r}")
+                return
             except UsageError:
                 pass  # reported when the command runs
-        add_solver_options(t, cfg.to_dict(), where)
+        add_config_options(t, SolverConfig(), "SolverConfig's own (no task named)",
+                           prefix="solver.")
 
     return extend
 
@@ -84,6 +86,15 @@ def _cmd_train(a: argparse.Namespace) -> int:
     from .runs import RunError, read_history, read_run, train
 
     task, name, preset = _task_and_preset(a.system, a.preset)
+    if a.resume:
+        # A resumed run goes on with its own configuration, not the preset of that name in
+        # code (which may have been retuned since); the options below apply on top of it.
+        try:
+            old = read_run(a.out)
+            if old.system == task.name and old.preset_name == name:
+                preset = old.preset
+        except RunError:
+            pass  # train() reports what is wrong with the directory
     changes: dict = {}
     if a.device is not None:
         import torch
@@ -104,15 +115,14 @@ def _cmd_train(a: argparse.Namespace) -> int:
         changes["max_iterations"] = a.iterations
     if changes:
         preset = dataclasses.replace(preset, solver=preset.solver.replace(**changes))
-    from ._cli_config import solver_from_options
+    from ._cli_config import DEST_PREFIX, config_from_options
 
     try:
-        solver, given = solver_from_options(preset.solver, a)
-    except (ValueError, TypeError) as exc:
-        opts = [f"--{k}" for k, v in vars(a).items() if k.startswith("solver.") and v is not None]
+        preset, _ = config_from_options(preset, a)
+    except (ValueError, TypeError, KeyError) as exc:
+        opts = [f"--{k[len(DEST_PREFIX):]}" for k, v in vars(a).items()
+                if k.startswith(DEST_PREFIX) and v is not None]
         raise UsageError(f"argument {', '.join(opts)}: {_first_line(exc)}") from None
-    if given:
-        preset = dataclasses.replace(preset, solver=solver)
     for flag, field in (("eval_every", "eval_every"), ("eval_episodes", "eval_episodes")):
         if getattr(a, flag) is not None:
             if not hasattr(preset, field):
@@ -310,8 +320,8 @@ _COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ttdp`` command; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    # The --solver.* options of train come from the configuration (torch): only for train.
-    ap = build_parser(_solver_options(argv) if "train" in argv else None)
+    # The generated options of train come from the configuration (torch): only for train.
+    ap = build_parser(_config_options(argv) if "train" in argv else None)
     a = ap.parse_args(argv)
     if a.version:
         from . import __version__

@@ -1,8 +1,9 @@
 """Reading a run directory of any registered task: ``run.json``, solution, history, policy.
 
-:func:`read_run` rebuilds the run's task and preset from ``run.json`` (format ``ttdp.run``
-version 1; another version is refused with a message naming it): the preset's solver
-configuration and periodic-evaluation settings are the resolved ones stored there.
+:func:`read_run` rebuilds the run's task and preset from ``run.json`` alone (format
+``ttdp.run`` version 2: the whole preset as data, so a preset retuned in code later does not
+change an old run; version-1 files, which named the preset and stored its solver and model
+parameters, are migrated; another version is refused with a message naming it).
 :func:`load_solution` and :func:`load_policy` give its solution and feedback law,
 :func:`evaluate_run` evaluates a policy by the task's protocol. Writing (training, resuming)
 is :mod:`ttdp.runs`.
@@ -21,6 +22,7 @@ from typing import Any
 import torch
 
 from . import __version__
+from ._config_json import ConfigJSONError, from_json, to_json
 from ._io import first_line
 from ._run_history import parse_history
 from .dp import Policy, Solution, SolverConfig
@@ -55,7 +57,7 @@ HISTORY_FILE = "history.json"
 SIMULATORS = ("model", "mujoco")
 """Simulators of :func:`evaluate_run`: the task's own model, or MuJoCo (``mujoco`` extra; the
 tasks whose protocol takes a ``simulator``)."""
-RUN_FORMAT, RUN_VERSION = "ttdp.run", 1
+RUN_FORMAT, RUN_VERSION = "ttdp.run", 2
 EVAL_EPISODES = 100
 """Episodes of the periodic evaluation of a task whose preset does not set ``eval_episodes``."""
 
@@ -75,8 +77,8 @@ class RunInfo:
     Attributes:
         path: the run directory.
         system: the task's registered name, e.g. ``"pusher"``.
-        preset: the task's preset, with the run's solver overrides (device, dtype, iterations)
-            applied.
+        preset: the run's preset as ``run.json`` stores it (solver overrides included), not
+            the preset of that name in code.
         fingerprint: the problem fingerprint recorded at training time (``None`` in run files
             written before it was recorded).
         preset_name: the preset's name in the task's registry.
@@ -103,36 +105,94 @@ def _overrides_dict(preset: Any, base: Any) -> dict[str, Any]:
     return {k: v for k, v in mine.items() if ref.get(k) != v}
 
 
-def _params_dict(params: Any) -> dict[str, Any]:
-    return params.to_dict() if hasattr(params, "to_dict") else dataclasses.asdict(params)
-
-
 def run_json(task: Task, name: str, preset: Any) -> dict[str, Any]:
-    """The content of ``run.json`` for preset ``name`` of ``task`` (with solver overrides)."""
+    """The content of ``run.json`` for preset ``name`` of ``task`` (format version 2).
+
+    ``"config"`` is the whole preset as data (:func:`ttdp._config_json.to_json`), from which
+    :func:`read_run` rebuilds it; ``"problem"`` (the grids with their nodes, discount, step,
+    fingerprint) and ``"protocol"`` (the evaluation settings) describe what was trained, for
+    readers and for the checks on reload; ``"solver_overrides"`` lists the solver fields that
+    differ from the preset of that name in code when the run started.
+
+    Raises:
+        ConfigJSONError: the preset holds a value that does not survive the trip through JSON
+            (the message names the entry).
+    """
     problem = task.make_problem(preset)
+    config = to_json(preset)
+    if from_json(type(preset), json.loads(json.dumps(config))) != preset:
+        raise ConfigJSONError(f"preset {name!r} of task {task.name!r} does not read back equal "
+                              f"from its JSON form; its fields need type annotations that "
+                              f"rebuild them")
+    base = task.presets.get(name)
     return {
         "format": RUN_FORMAT,
         "version": RUN_VERSION,
         "ttdp_version": __version__,
         "system": task.name,
         "preset": name,
-        "solver_overrides": _overrides_dict(preset, task.preset(name)),
-        "solver": preset.solver.to_dict(),
-        "params": _params_dict(preset.params),
-        "gamma": preset.gamma,
-        "state_grid": list(problem.state_grid.shape),
-        "action_grid": list(problem.action_grid.shape),
-        "eval_every": preset_field(preset, "eval_every", 0),
-        "eval_episodes": preset_field(preset, "eval_episodes", EVAL_EPISODES),
+        "config": config,
+        "problem": {
+            "name": problem.name,
+            "state_grid": problem.state_grid.to_dict(),
+            "action_grid": problem.action_grid.to_dict(),
+            "state_order": list(problem.state_order),
+            "gamma": problem.gamma,
+            "dt": problem.dt,
+        },
+        "protocol": {
+            "initial_sets": list(task.initial_sets),
+            "horizon": task.horizon(preset),
+            "eval_every": preset_field(preset, "eval_every", 0),
+            "eval_episodes": preset_field(preset, "eval_episodes", EVAL_EPISODES),
+        },
+        "solver_overrides": {} if base is None else _overrides_dict(preset, base),
         "fingerprint": problem.fingerprint,
     }
 
 
+def _preset_class(task: Task, name: str) -> type:
+    # the class of the preset of that name, or of the task's default one if the name has gone
+    return type(task.presets[name] if name in task.presets else task.preset())
+
+
+def _preset_v1(task: Task, name: str, d: dict[str, Any]) -> Any:
+    """Migration of a version-1 file (preset name, solver, params, gamma; grids by preset name
+    from code): the preset in code with the stored values put back. Its grid sizes were only
+    recorded as shapes; the recorded fingerprint catches a grid changed in code since."""
+    if name not in task.presets:
+        raise ValueError(f"version-1 run file of preset {name!r}, which task {task.name!r} no "
+                         f"longer has (presets {sorted(task.presets)})")
+    preset = task.preset(name)
+    over = d.get("solver_overrides", {})
+    if not isinstance(over, dict):
+        raise ValueError(f"'solver_overrides' must be an object, got {type(over).__name__}")
+    stored = d.get("solver")
+    base = SolverConfig.from_dict(stored).to_dict() if isinstance(stored, dict) else (
+        preset.solver.to_dict())
+    if over or isinstance(stored, dict):
+        preset = replace(preset, solver=SolverConfig.from_dict({**base, **over}))
+    changes: dict[str, Any] = {}
+    hints = {f.name: f for f in dataclasses.fields(preset)}
+    if isinstance(d.get("params"), dict) and "params" in hints:
+        ptype = type(preset.params)
+        changes["params"] = from_json(ptype, d["params"], "params")
+    if "gamma" in d and "gamma" in hints:
+        changes["gamma"] = from_json(float, d["gamma"], "gamma")
+    for key in ("eval_every", "eval_episodes"):
+        if key in hints and isinstance(d.get(key), int):
+            changes[key] = d[key]
+    return replace(preset, **changes) if changes else preset
+
+
 def read_run(path: str | os.PathLike) -> RunInfo:
-    """Read ``run.json`` of a run directory.
+    """Read ``run.json`` of a run directory: the task by name, the preset rebuilt from the file
+    alone (version 2; version 1 files are migrated, see :func:`_preset_v1`).
 
     Raises:
-        RunError: missing directory or file, unreadable JSON, unknown system or preset.
+        RunError: missing directory or file, unreadable JSON, unknown system, a version this
+            ttdp does not read, or a configuration that does not rebuild (one line, naming the
+            file).
     """
     p = Path(path)
     if not p.is_dir():
@@ -146,28 +206,21 @@ def read_run(path: str | os.PathLike) -> RunInfo:
             raise ValueError(f"expected a JSON object, got {type(d).__name__}")
         if d.get("format") != RUN_FORMAT:
             raise ValueError("not a ttdp run file")
-        if d.get("version", RUN_VERSION) != RUN_VERSION:
-            raise ValueError(f"run file format version {d.get('version')!r}; this ttdp reads "
-                             f"version {RUN_VERSION}")
+        version = d.get("version", 1)
+        if version not in (1, RUN_VERSION):
+            raise ValueError(f"run file format version {version!r}; this ttdp reads "
+                             f"versions 1 and {RUN_VERSION}")
         system, name = d["system"], d["preset"]
+        if not isinstance(name, str):
+            raise ValueError(f"'preset' must be a name, got {name!r}")
         try:
             task = get_task(system)
         except ValueError:
             raise ValueError(f"unknown system {system!r}") from None
-        preset = task.preset(name)
-        over = d.get("solver_overrides", {})
-        if not isinstance(over, dict):
-            raise ValueError(f"'solver_overrides' must be an object, got {type(over).__name__}")
-        # The resolved configuration stored with the run is authoritative (the preset in code
-        # may have been retuned since); files without it take the preset plus the overrides.
-        stored = d.get("solver")
-        base = SolverConfig.from_dict(stored).to_dict() if isinstance(stored, dict) else (
-            preset.solver.to_dict())
-        if over or isinstance(stored, dict):
-            preset = replace(preset, solver=SolverConfig.from_dict({**base, **over}))
-        for key in ("eval_every", "eval_episodes"):
-            if hasattr(preset, key) and isinstance(d.get(key), int):
-                preset = replace(preset, **{key: d[key]})
+        if version == 1:
+            preset = _preset_v1(task, name, d)
+        else:
+            preset = from_json(_preset_class(task, name), d["config"])
         fp = d.get("fingerprint")
         if fp is not None and not isinstance(fp, str):
             raise ValueError(f"'fingerprint' must be a string, got {fp!r}")

@@ -3,8 +3,9 @@ checkpoints, solution and history.
 
 Layout of ``RUN_DIR``:
 
-- ``run.json``: task (``system``), preset name, solver configuration, model parameters, grid
-  sizes (format ``ttdp.run`` version 1);
+- ``run.json``: task (``system``), preset name and the whole resolved preset (grids, model
+  parameters, discount, solver configuration, evaluation settings), from which the run
+  reloads and resumes whatever the presets in code say later (format ``ttdp.run`` version 2);
 - ``checkpoint.pt``: the solver state after the last finished iteration (atomic writes);
 - ``solution.pt``: the final solution (written when training ends);
 - ``history.json``: per-iteration records and the periodic closed-loop evaluations.
@@ -168,6 +169,7 @@ def train(
     p = Path(path)
     ckpt = p / CHECKPOINT_FILE
     problem = task.make_problem(preset)
+    content = json.dumps(run_json(task, key, preset), indent=1)  # refuses an unstorable preset
     ck = None
     if resume:
         ck, history = _resume_state(p, task, key, preset, problem)
@@ -181,7 +183,7 @@ def train(
     # Temp files of writes that a kill interrupted (the targets themselves are intact).
     remove_stale_temp_files(p)
     # Written only once the run is known to be startable or resumable.
-    atomic_write_text(json.dumps(run_json(task, key, preset), indent=1), p / RUN_FILE)
+    atomic_write_text(content, p / RUN_FILE)
     every = preset_field(preset, "eval_every", 0)
 
     def evaluation_due(k: int) -> bool:

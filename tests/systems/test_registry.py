@@ -116,7 +116,10 @@ def test_a_task_defined_in_a_test_file_runs_through_the_cli(line_task, tmp_path,
     info = read_run(run)
     assert info.system == "line_test" and info.preset_name == "tiny"
     d = json.loads((run / "run.json").read_text())
-    assert d["system"] == "line_test" and d["state_grid"] == [21] and d["params"] == {"dt": 0.1}
+    assert d["system"] == "line_test" and d["version"] == 2
+    assert d["config"]["params"] == {"dt": 0.1} and d["config"]["n"] == 21
+    nodes = d["problem"]["state_grid"]["axes"][0]["nodes"]
+    assert len(nodes) == 21 and nodes[0] == -1.0 and nodes[-1] == 1.0
     capsys.readouterr()
     assert main(["evaluate", str(run), "--episodes", "40", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -135,8 +138,8 @@ def test_run_json_of_another_version_is_refused_by_name(line_task, tmp_path):
     run = tmp_path / "run"
     assert main(["train", "line_test", "--out", str(run), "--quiet", "--iterations", "1"]) == 0
     d = json.loads((run / "run.json").read_text())
-    (run / "run.json").write_text(json.dumps({**d, "version": 2}))
-    with pytest.raises(RunError, match="format version 2"):
+    (run / "run.json").write_text(json.dumps({**d, "version": 7}))
+    with pytest.raises(RunError, match="format version 7"):
         read_run(run)
 
 
@@ -151,7 +154,7 @@ def test_solver_options_are_generated_listed_and_stored(line_task, tmp_path, cap
     argv = ["train", "line_test", "--out", str(run), "--quiet", "--solver.value.max_rank", "5",
             "--solver.advantage.eps", "2e-4", "--solver.cache_policy", "false"]
     assert main(argv) == 0
-    stored = json.loads((run / "run.json").read_text())["solver"]
+    stored = json.loads((run / "run.json").read_text())["config"]["solver"]
     assert stored["value"]["max_rank"] == 5 and stored["advantage"]["eps"] == 2e-4
     cfg = read_run(run).preset.solver
     assert cfg == SolverConfig.from_dict(stored) and cfg.cache_policy is False
