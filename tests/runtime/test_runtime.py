@@ -205,7 +205,7 @@ def test_policy_file_enforces_the_domain_constraint(pusher_run, tmp_path):
     problem = read_run(pusher_run).preset.problem()
     sol = load_policy(pusher_run)[0].solution
     rt = load_policy_file(f)
-    assert rt.domain["system"] == "pusher_slider" and rt.domain_enforced
+    assert rt.domain["system"] == "pusher" and rt.domain_enforced
     assert rt.describe()["domain_constraint"] == "enforced"
     x = edge_states(10_000, seed=21)
     want = Policy(sol, ttgo=EXACT, project=problem.project,
@@ -256,13 +256,31 @@ def test_a_domain_entry_that_does_not_rebuild_is_refused(pusher_run, tmp_path, c
         if change == "system":
             meta["domain"]["system"] = "cartpole"
         else:
-            meta["domain"]["params"]["s_x_bounds"] = [-0.4, 0.4]
+            meta["domain"]["config"]["params"]["s_x_bounds"] = [-0.4, 0.4]
 
     g = _with_meta(f, tmp_path, edit)
     with pytest.raises(PolicyFileError, match="not a valid ttdp policy file") as e:
         load_policy_file(g)
     assert "\n" not in str(e.value)
     assert PolicyRuntime.load(g).domain is not None  # the runtime alone still reads it
+
+
+def test_a_policy_file_of_the_first_domain_layout_is_still_enforced(pusher_run, tmp_path):
+    """Files exported before the domain entry named the task and its configuration held the
+    pushing model's parameters only; they still load with the constraint enforced."""
+    f = tmp_path / "policy.ttdp"
+    assert main(["export", str(pusher_run), "--out", str(f)]) == 0
+    params = read_run(pusher_run).preset.params
+
+    def old_layout(meta):
+        meta["domain"] = {"rule": "exits_after_step", "system": "pusher_slider",
+                          "params": params.to_dict(), "params_repr": repr(params)}
+
+    g = _with_meta(f, tmp_path, old_layout)
+    old, new = load_policy_file(g), load_policy_file(f)
+    assert old.domain_enforced and old.domain["system"] == "pusher_slider"
+    x = edge_states(3000, seed=5)
+    assert torch.equal(old.act(x), new.act(x))
 
 
 def test_runtime_domain_constraint_equals_policy_and_keeps_the_block_in(pusher_run):
