@@ -18,7 +18,7 @@ actions, rank 100), since TTGO's search costs more operator dispatch than the wh
 for 1,000 states on the paper-size grid it was 1.05-2.4x faster, and TTGO was optimal on only
 85 % of the states. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
 policy's TTGO settings), which is not exact: :attr:`method` and :attr:`method_reason` say which
-is in use and why.
+is in use and why. The action side and the TTGO fallback are :mod:`ttdp.runtime._actions`.
 """
 
 from __future__ import annotations
@@ -32,10 +32,11 @@ import torch
 from .._validate import check_tensor
 from ..dp.constraint import enforce
 from ..tt.grid import Grid
+from ._actions import TTGOFallback, action_table, contract_actions, predict_seconds, score_all
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
 from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
-from .cost import choose, predict
+from .cost import choose
 from .projection import Projection, check_projection, project_array, project_batch, project_values
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT"]
@@ -121,7 +122,8 @@ class PolicyRuntime:
         auto, why = choose(self.predicted, self.rank * self.n_actions, EXACT_LIMIT)
         self.method_reason = why if method == "auto" else f"method {method!r} requested"
         self.method = auto if method == "auto" else method
-        self._ttgo_config, self._ttgo = ttgo, {}
+        self._ttgo = TTGOFallback(self.cores, self.state_grid_tt + self.action_grid_tt, ns, ttgo,
+                                  inv)
         if self.method == "exact":
             self.action_matrix = self._contract_actions()
             self.action_table = self._table()
@@ -163,25 +165,10 @@ class PolicyRuntime:
                    method=method, ttgo=solution.config.ttgo, admissible=admissible)
 
     def _contract_actions(self) -> torch.Tensor:
-        ns = self.n_state
-        x = self.cores[ns].to(torch.float64)
-        r = x.shape[0]
-        x = x.reshape(-1, x.shape[2])
-        for c in self.cores[ns + 1 :]:
-            c = c.to(torch.float64)
-            x = (x @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
-        return x.reshape(r, -1)  # (r_s, P), P raveled over the action axes in TT order
+        return contract_actions(self.cores[self.n_state :])  # (r_s, P)
 
     def _table(self) -> torch.Tensor:
-        sizes = self.action_grid_tt.shape
-        flat = torch.arange(self.n_actions)
-        cols = []
-        for j in reversed(range(len(sizes))):
-            cols.append(flat % sizes[j])
-            flat = flat // sizes[j]
-        idx = torch.stack(cols[::-1], 1)
-        vals = self.action_grid_tt.values(idx, dtype=torch.float64)  # (P, m), TT order
-        return vals[:, self._action_inv].contiguous()
+        return action_table(self.action_grid_tt, self._action_inv)  # (P, m), natural order
 
     # ----- properties ---------------------------------------------------------------------
     @property
@@ -230,19 +217,8 @@ class PolicyRuntime:
         return sp
 
     def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
-        ns, cores = self.n_state, self.cores
-        ranks = [1] + [int(c.shape[2]) for c in cores]
-        shape = [int(c.shape[1]) for c in cores]
-        single = sum((1 if a.is_discrete else 2) * ranks[j] * ranks[j + 1]
-                     for j, a in enumerate(self.state_grid_tt.axes) if j > 0)
-        if self._factored_wins():
-            r_s, n1, r1 = ranks[ns], shape[ns], ranks[ns + 1]
-            single += r_s * n1 * r1 + r1 * (self.n_actions // n1)
-        else:
-            single += self.rank * self.n_actions
-        return predict(ranks, shape, ns, single_elements=single,
-                       batch_macs=flops_per_state(cores[:ns], self.n_actions),
-                       itemsize=itemsize, beam=int(beam))
+        return predict_seconds(self.cores, self.state_grid_tt, self.n_actions,
+                               factored=self._factored_wins(), itemsize=itemsize, beam=beam)
 
     def _factored_wins(self) -> bool:
         """The one-state path's action side in factored form (see :func:`factored_wins`)."""
@@ -411,29 +387,11 @@ class PolicyRuntime:
 
     def _eval_all(self, x: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
         """``(k, n)`` projected states (TT order), ``(P, m)`` actions -> ``(k, P)`` TT values."""
-        from ..tt.evaluate import eval_points
-        from ..tt.tensor import TT
-
-        k, p = x.shape[0], table.shape[0]
-        tt = TT([c.to(device=x.device, dtype=x.dtype) for c in self.cores],
-                self.state_grid_tt + self.action_grid_tt)
-        acts = table[:, list(self.action_order)]
-        pts = torch.cat([x.repeat_interleave(p, 0), acts.repeat(k, 1)], dim=1)
-        return eval_points(tt, pts, out_of_range="clamp").view(k, p)
+        return score_all(self.cores, self.state_grid_tt + self.action_grid_tt,
+                         self.action_order, x, table)
 
     def _act_ttgo(self, x: torch.Tensor) -> torch.Tensor:
-        from ..optim import argmax, prepare
-        from ..tt.tensor import TT
-
-        key = (str(x.device), x.dtype)
-        prep = self._ttgo.get(key)
-        if prep is None:
-            grid = self.state_grid_tt + self.action_grid_tt
-            tt = TT([c.to(device=x.device, dtype=x.dtype) for c in self.cores], grid)
-            prep = prepare(tt, self.n_state, self._ttgo_config)
-            self._ttgo[key] = prep
-        acts = argmax(prep, x).actions.to(device=x.device, dtype=x.dtype)
-        return acts[:, self._action_inv]
+        return self._ttgo.act(x)
 
     def __repr__(self) -> str:
         return (f"PolicyRuntime(method={self.method!r}, state_grid={self.state_grid.shape}, "
