@@ -1,4 +1,5 @@
-"""The sweep loop of ``cross``: validation, pivot sweeps, global pivots, stopping, rounding."""
+"""The sweep loop of ``cross``: validation, pivot sweeps, stopping, rounding (the global pivots,
+where the local sweeps do not look, are :mod:`ttdp.tt._cross_pivots`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import torch
 
 from ._cross_axes import squeeze, unsqueeze
 from ._cross_eval import BudgetExhausted, Evaluator
+from ._cross_pivots import global_pivots, held_out_pivots, saturated, slice_pivots
 from ._cross_tci import TCIState
 from ._cross_valid import Validation, carriers, error_bound, is_sparse, stratified_indices
 from .cross import CrossConfig, CrossInfo, CrossResult, StopReason
@@ -22,8 +24,6 @@ __all__ = ["Run", "stratified_indices"]
 # A sweep that cut the validation error by less than this factor counts as weak: the next one
 # starts with global pivots (error that the local searches do not see, e.g. sparse kinks).
 _WEAK = 0.5
-# Fresh points drawn on each failing slice per sweep (see Run._slice_pivots).
-_SLICE_SAMPLE = 32
 
 
 class Run:
@@ -154,39 +154,6 @@ class Run:
     def _within(self, eps: float) -> bool:
         return self._effective() <= eps
 
-    def _slice_pivots(self, tol: float) -> int:
-        """Global pivots on the slices whose validation error exceeds ``slice_factor * eps``.
-
-        For each of the worst such slices (at most ``max_block``), fresh random points on the
-        slice are evaluated, and the one with the largest residual becomes a global pivot
-        (:meth:`TCIState.add_points`), if above ``tol``. A slice that holds a small share of the
-        grid barely moves the relative error over the whole grid, so neither the local searches
-        nor the global pivots of :meth:`_global` are drawn to it.
-        """
-        cfg, val = self.cfg, self.val
-        per = val.per_slice
-        if per.numel() == 0:
-            return 0
-        bad = (per > cfg.slice_factor * cfg.eps).nonzero().squeeze(1)
-        if bad.numel() == 0:
-            return 0
-        bad = bad[per[bad].argsort(descending=True)[: cfg.max_block]]
-        axis = torch.searchsorted(val.offsets, bad, right=True) - 1
-        node = bad - val.offsets[axis]
-        m = _SLICE_SAMPLE
-        idx = self.grid.random_indices(bad.numel() * m, self.gen)
-        rows = torch.arange(idx.shape[0], device=idx.device)
-        dev = idx.device
-        idx[rows, axis.to(dev).repeat_interleave(m)] = node.to(dev).repeat_interleave(m)
-        y = self.ev(idx)
-        err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
-        err, best = err.view(bad.numel(), m).max(dim=1)
-        pick = best + torch.arange(bad.numel(), device=best.device) * m
-        pick = pick[err > tol]
-        if pick.numel() == 0:
-            return 0
-        return self.state.add_points(idx[pick], tol, cfg.max_rank)
-
     # ----- the run --------------------------------------------------------------------------
     def run(self) -> CrossResult:
         try:
@@ -249,15 +216,6 @@ class Run:
             val.extend(idx[worst], y[worst])
             self.error = val.error(torch.cat([pred, p[worst]]))
         return False
-
-    def _held_out_pivots(self, tol: float, count: int) -> int:
-        """Global pivots through the held-out points of largest error (they then leave the
-        validation set): the error a check found where the sweeps did not look."""
-        x = self.val.worst(count, tol)
-        if x.shape[0] == 0:
-            return 0
-        self.val.exclude(x)
-        return self.state.add_points(x, tol, self.cfg.max_rank)
 
     def _setup(self) -> float | None:
         """Validation set and initial index sets. Returns the scale of f (None: f is zero)."""
@@ -362,16 +320,17 @@ class Run:
             # only confirming: a light sweep (not after a check disagreed)
             checking = self._within(cfg.eps) and not refuted
             if refuted:  # pivots where the check saw error
-                added += self._held_out_pivots(tol, cfg.max_block)
+                added += held_out_pivots(state, self.val, cfg, tol, cfg.max_block)
             if not checking and cfg.slice_factor is not None and self.error <= cfg.eps:
                 # right on the whole but a slice is not: pivots through its worst fresh points
                 # (while the global error binds, the local searches are the cheaper remedy)
-                added += self._slice_pivots(tol)
+                added += slice_pivots(state, self.val, self.grid, self.ev, self.gen, cfg, tol)
             weak = not changed or (len(h) >= 3 and h[-1][2] > _WEAK * h[-2][2])
             if weak and not checking and self.sweeps > 0:
                 # the last sweep did little: look for error the local searches cannot see
                 last = h[-1][1] - h[-2][1] if len(h) >= 2 else self.ev.evaluations
-                added += self._global(tol, last)
+                added += global_pivots(state, self.val, self.grid, self.ev, self.gen, cfg, tol,
+                                       last)
             bonds = range(1, d) if forward else range(d - 1, 0, -1)
             for b in bonds:
                 k = state.visit(b, 1 if checking else blocks[b], tol, cfg.max_rank)
@@ -384,7 +343,7 @@ class Run:
             forward = not forward
             changed = added > 0
             if added == 0 and (refuted or not self._within(cfg.eps)):  # the error holds
-                if all(_saturated(state, b, cfg.max_rank) for b in range(1, d)):
+                if all(saturated(state, b, cfg.max_rank) for b in range(1, d)):
                     return self._finish(self._unsure(StopReason.MAX_RANK))
                 if tol <= floor:
                     capped = any(state.rank(b) >= cfg.max_rank for b in range(1, d))
@@ -398,30 +357,3 @@ class Run:
         """``stop``, or ``UNCONFIRMED`` where the validation set is within eps (a check
         disagreed, or none could run before the run had to stop)."""
         return StopReason.UNCONFIRMED if self._within(self.cfg.eps) else stop
-
-    def _global(self, tol: float, last_cost: int) -> int:
-        """Global pivots at the worst points of a fresh random sample (see ``add_points``) and
-        at the held-out points of largest error.
-
-        The sample costs about an eighth of the last sweep's evaluations.
-        """
-        cfg = self.cfg
-        n = min(max(last_cost // 8, 32), cfg.n_validation)
-        idx = self.grid.random_indices(n, self.gen)
-        y = self.ev(idx)
-        err = (eval_indices(TT(self.state.cores()), idx, max_batch=cfg.max_batch) - y).abs()
-        order = err.argsort(descending=True)[: cfg.kick_rank]
-        order = order[err[order] > tol]
-        sparse = is_sparse(self.val.carriers, self.val.size)
-        held = self.val.worst(cfg.kick_rank if sparse else 0, tol)
-        self.val.exclude(held)
-        x = torch.cat([idx[order], held])
-        if x.shape[0] == 0:
-            return 0
-        return self.state.add_points(x, tol, cfg.max_rank)
-
-
-def _saturated(state: TCIState, b: int, max_rank: int) -> bool:
-    rl, rb, rr = state.rank(b - 1), state.rank(b), state.rank(b + 1)
-    n_l, n_r = state.shape[b - 1], state.shape[b]
-    return rb >= min(max_rank, rl * n_l, n_r * rr)
