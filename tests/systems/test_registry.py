@@ -1,6 +1,8 @@
 """The task contract: every system folder registers one task, and a new task needs nothing above
 ``ttdp/systems``: the smallest possible one, defined and registered here, trains, evaluates,
-simulates and reloads through the same code (CLI included) as the shipped tasks."""
+simulates and reloads through the same code (CLI included) as the shipped tasks; and the same
+task as one new folder ``ttdp/systems/line/`` of a copy of the package, with nothing else
+changed, trains, evaluates, simulates and exports from the command line."""
 
 from __future__ import annotations
 
@@ -176,3 +178,86 @@ def test_a_run_reloads_its_stored_configuration_not_the_code_preset(tmp_path):
         assert read_run(run).preset.solver == stored != retuned.preset().solver
     finally:
         unregister(LINE.name)
+
+
+NEW_SYSTEM = '''"""The smallest task: a point on a line driven to 0."""
+from dataclasses import dataclass, field
+
+from ...dp import Problem, SolverConfig
+from ...tt import Axis, Grid
+from ..registry import register
+from ..rollout import grid_task
+
+
+@dataclass(frozen=True)
+class Params:
+    dt: float = 0.1
+
+
+@dataclass(frozen=True)
+class Preset:
+    params: Params = Params()
+    gamma: float = 0.9
+    horizon: float = 3.0
+    solver: SolverConfig = field(default_factory=lambda: SolverConfig(
+        value=dict(eps=1e-4, max_rank=8), advantage=dict(eps=1e-4, max_rank=8), n_v=2,
+        delta_max=1e-3, max_iterations=3))
+
+
+def make_problem(pr):
+    return Problem(name="line", state_grid=Grid.of(Axis.uniform(-1.0, 1.0, 21, name="x")),
+                   action_grid=Grid.of(Axis.uniform(-1.0, 1.0, 5, name="u")),
+                   step=lambda s, a: (s + pr.params.dt * a).clamp(-1.0, 1.0),
+                   reward=lambda s, a: -s[:, 0] ** 2, gamma=pr.gamma, dt=pr.params.dt,
+                   project=lambda s: s.clamp(-1.0, 1.0), params=pr.params)
+
+
+TASK = register(grid_task("line", {"tiny": Preset()}, make_problem,
+                          lambda traj, p: traj[-1, :, 0].abs() <= 0.15, seed=1,
+                          description="a point on a line"))
+'''
+
+
+def test_a_new_system_is_one_folder_and_no_edit_above_systems(tmp_path):
+    """A copy of the package plus one folder ``ttdp/systems/line/`` (nothing else changed):
+    ``ttdp train line``, ``evaluate``, ``simulate`` and ``export`` run through the generic code,
+    in a fresh interpreter that imports the copy."""
+    import filecmp
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import ttdp
+
+    src = Path(ttdp.__file__).parent
+    pkg = tmp_path / "pkg" / "ttdp"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    (pkg / "systems" / "line").mkdir()
+    (pkg / "systems" / "line" / "__init__.py").write_text(NEW_SYSTEM)
+    cmp = filecmp.dircmp(src, pkg, ignore=["__pycache__"])
+    assert not cmp.diff_files and not cmp.left_only and not cmp.right_only  # top level as is
+    sub = filecmp.dircmp(src / "systems", pkg / "systems", ignore=["__pycache__"])
+    assert sub.right_only == ["line"] and not sub.diff_files and not sub.left_only
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "pkg"), OMP_NUM_THREADS="1")
+    run = tmp_path / "run"
+
+    def ttdp_cli(*args: str) -> str:
+        p = subprocess.run([sys.executable, "-m", "ttdp.cli", *args], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, (args, p.stderr)
+        return p.stdout
+
+    ttdp_cli("train", "line", "--out", str(run), "--quiet", "--gamma", "0.9")
+    out = json.loads(ttdp_cli("evaluate", str(run), "--episodes", "40", "--json"))
+    assert out["n"] == 40 and out["success_rate"] > 0.9
+    ep = json.loads(ttdp_cli("simulate", str(run), "--init", "0.8", "--json"))
+    assert ep["success"]
+    ttdp_cli("export", str(run), "--out", str(tmp_path / "line.ttdp"))
+    assert json.loads((run / "run.json").read_text())["system"] == "line"
+    assert (tmp_path / "line.ttdp").stat().st_size > 0
+    # and the copy was what ran
+    p = subprocess.run([sys.executable, "-c", "import ttdp; print(ttdp.__file__)"], env=env,
+                       cwd=tmp_path, capture_output=True, text=True)
+    assert p.stdout.strip() == str(pkg / "__init__.py")
