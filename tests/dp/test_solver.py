@@ -7,6 +7,8 @@ random starts at least the dense policy's minus 5 points.
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 from dp_helpers import success_rates, tiny_solutions
@@ -220,3 +222,40 @@ def test_slice_test_setting_reaches_the_crosses(monkeypatch):
     # the flat name of the files written while it was a solver field reads into both parts
     flat = SolverConfig.from_dict({"slice_factor": None})
     assert flat.value.slice_factor is None and flat.advantage.slice_factor is None
+
+
+def test_lookahead_over_all_actions_is_the_bellman_optimality_backup():
+    """With every action a candidate, one iteration gives V^1 = max_a R + gamma V^0(f(s, a))
+    whatever A^0 says; without lookahead a wrong A^0 gives a different V^1."""
+    from ttdp.optim import TTGOConfig
+    from ttdp.systems import point_mass
+    from ttdp.tt import eval_points, rand
+
+    prob = point_mass.make_problem("tiny")
+    _, _, done, _ = tiny_solutions("point_mass")
+    v0 = done.V
+    a0 = rand(prob.tt_joint_grid, 3, generator=torch.Generator().manual_seed(5),
+              grid=prob.tt_joint_grid)  # an advantage that knows nothing
+    n_act = math.prod(prob.action_grid.shape)
+    cfg = done.config.replace(
+        max_iterations=1, n_v=1, value={"eps": 1e-6, "max_rank": 64},
+        ttgo=TTGOConfig(k=n_act, tail=1),
+    )
+    # Reference on every state node: brute force over every action node (no TT search).
+    gs, ga = prob.state_grid, prob.action_grid
+    s = gs.values(torch.cartesian_prod(*[torch.arange(n) for n in gs.shape]))
+    a = ga.values(torch.cartesian_prod(*[torch.arange(n) for n in ga.shape]))
+    ss, aa = s.repeat_interleave(a.shape[0], 0), a.repeat(s.shape[0], 1)
+    base, s1 = prob.backup_terms(ss, aa, cfg.reward_scaling.factor(prob.dt))
+    q = base + prob.gamma * eval_points(v0, prob.states_to_tt(s1), out_of_range="clamp")
+    ref = q.reshape(s.shape[0], a.shape[0]).amax(dim=1).reshape(gs.shape)
+
+    def rel(sol):
+        return float((sol.values_on_grid() - ref).norm() / ref.norm())
+
+    look = solve(prob, cfg.replace(lookahead=n_act), initial_v=v0, initial_a=a0)
+    plain = solve(prob, cfg, initial_v=v0, initial_a=a0)
+    assert rel(look) < 1e-4, rel(look)
+    assert rel(plain) > 1e-2, rel(plain)
+    with pytest.raises(ValueError, match="lookahead"):
+        SolverConfig(lookahead=0)

@@ -74,6 +74,11 @@ class SolverConfig:
             authors' code).
         cache_policy: remember ``pi^k(s)`` per grid state within an iteration, so the ``n_v``
             value updates never recompute the argmax at a state already seen.
+        lookahead: candidates per state for ``pi^k`` (1: TTGO's argmax of ``A^{k-1}``). With
+            ``c > 1`` TTGO proposes its ``c`` best actions (one per beam, the argmax first) and
+            the one with the largest one-step backup ``R + gamma V^{k-1}(f(s, a))`` is taken,
+            so an error of ``A`` near the gaps between good actions does not reach the value
+            target (``c`` times the model evaluations of the policy).
     """
 
     value: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
@@ -90,6 +95,7 @@ class SolverConfig:
     seed: int = 0
     reward_scaling: RewardScaling = RewardScaling.NONE
     cache_policy: bool = True
+    lookahead: int = 1
 
     def __post_init__(self) -> None:
         for name, cls in _PARTS.items():
@@ -102,6 +108,7 @@ class SolverConfig:
                 raise TypeError(f"argument '{name}': expected a {cls.__name__}, got "
                                 f"{type(part).__name__}")
         check_int("n_v", self.n_v, minimum=1)
+        check_int("lookahead", self.lookahead, minimum=1)
         check_probability("alpha", self.alpha)
         if self.alpha == 0:
             raise ValueError("argument 'alpha': expected a number in (0, 1], got 0")

@@ -3,7 +3,8 @@
 Each iteration ``k``:
 
 1. policy: ``pi^k(s) = argmax_a A^{k-1}(s, a)`` by TTGO, evaluated lazily at the states the
-   value crosses ask for (once per grid state and iteration);
+   value crosses ask for (once per grid state and iteration); with ``config.lookahead = c > 1``
+   the best of TTGO's ``c`` candidates by the one-step backup under ``V^{k-1}``;
 2. value: ``n_v`` updates ``V_j = cross(R(s, pi^k(s)) + gamma V_{j-1}(f(s, pi^k(s))))``, each
    warm-started from ``V_{j-1}``;
 3. advantage: ``A_hat(s, a) = R(s, a) + gamma V^k(f(s, a)) - V^k(s)`` by cross on the joint
@@ -31,7 +32,7 @@ from typing import NamedTuple
 import torch
 
 from .._io import PathLike
-from ..optim import argmax, prepare
+from ..optim import argmax, prepare, top_actions
 from ..tt.create import zeros
 from ..tt.cross import StopReason
 from ..tt.evaluate import eval_points
@@ -172,22 +173,33 @@ def _reward_fn(ctx: _Context):
     return fn
 
 
-def _policy_fn(ctx: _Context, a_prev: TT, seed: int, clock: _Clock):
+def _policy_fn(ctx: _Context, a_prev: TT, v_prev: TT, seed: int, clock: _Clock):
     """``states (N, n) TT order -> (N, m + 1 + n)``: action, backup base, next state."""
     ttgo = dataclasses.replace(ctx.cfg.ttgo, seed=seed)
     width = ctx.m + 1 + ctx.n
     cache = RowCache(width, dtype=ctx.dtype, device=ctx.device) if ctx.cacheable else None
     prepared = []  # TTGO tables of A^{k-1}, built on first use and shared by all value crosses
+    c = ctx.cfg.lookahead
 
     def compute(s_tt: torch.Tensor) -> torch.Tensor:
         t0 = time.perf_counter()
         if not prepared:
             prepared.append(prepare(a_prev, ctx.n, ttgo))
-        acts = argmax(prepared[0], s_tt).actions.to(dtype=ctx.dtype, device=ctx.device)
+        if c == 1:
+            acts = argmax(prepared[0], s_tt).actions.to(dtype=ctx.dtype, device=ctx.device)
+            clock.seconds["policy"] += time.perf_counter() - t0
+            clock.evals["policy"] += s_tt.shape[0]
+            base, s1 = ctx.model(s_tt, acts)
+            return torch.cat([acts, base.unsqueeze(1), s1], dim=1)
+        cand = top_actions(prepared[0], s_tt, c).actions.to(dtype=ctx.dtype, device=ctx.device)
+        n, cc = cand.shape[:2]
+        base, s1 = ctx.model(s_tt.repeat_interleave(cc, 0), cand.reshape(n * cc, ctx.m))
+        q = (base + ctx.gamma * ctx.value_at(v_prev, s1)).reshape(n, cc)
+        pick = q.argmax(dim=1) + torch.arange(n, device=q.device) * cc
         clock.seconds["policy"] += time.perf_counter() - t0
-        clock.evals["policy"] += s_tt.shape[0]
-        base, s1 = ctx.model(s_tt, acts)
-        return torch.cat([acts, base.unsqueeze(1), s1], dim=1)
+        clock.evals["policy"] += n * cc
+        return torch.cat([cand.reshape(n * cc, ctx.m)[pick], base[pick].unsqueeze(1), s1[pick]],
+                         dim=1)
 
     def rows(s_tt: torch.Tensor) -> torch.Tensor:
         if cache is None:
@@ -205,7 +217,7 @@ def _iteration(
     t_start = time.perf_counter()
     seeds = torch.randint(0, _SEED_HIGH, (cfg.n_v + 2,), generator=rng).tolist()
     clock = _Clock()
-    policy_rows = _policy_fn(ctx, a_prev, seeds[0], clock)
+    policy_rows = _policy_fn(ctx, a_prev, v_prev, seeds[0], clock)
 
     # Value updates under the fixed policy pi^k.
     t0 = time.perf_counter()

@@ -1,5 +1,6 @@
 """TTGO: argmax/argmin over some axes of a TT, conditioned on points of the others."""
 
+from .candidates import top_actions
 from .condition import Conditioned, condition
 from .errors import TTGOError
 from .global_opt import GlobalResult, global_max, global_min
@@ -27,6 +28,7 @@ __all__ = [
     "prepare",
     "argmax",
     "argmin",
+    "top_actions",
     "Conditioned",
     "condition",
     "GlobalResult",

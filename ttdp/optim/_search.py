@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 from ..tt.kernels import SliceTable, select_mv
 
-__all__ = ["HeadStep", "SearchPlan", "search"]
+__all__ = ["HeadStep", "SearchPlan", "search", "search_top"]
 
 
 class HeadStep:
@@ -119,19 +119,11 @@ def _sample(plan, sc: torch.Tensor, first: bool, gen: torch.Generator | None):
     return torch.arange(p, device=sc.device).expand(b, p), y
 
 
-def search(
+def _head(
     plan: SearchPlan, left: torch.Tensor, gen: torch.Generator | None
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Best candidate per state.
-
-    Args:
-        plan: the precomputed plan.
-        left: ``(B, r_k)`` left vectors.
-        gen: random generator for ``method="sample"``.
-
-    Returns:
-        ``(indices (B, m) long, values (B,))``: action multi-index and its exact (signed) value.
-    """
+    """Beam or sampled search over the head axes: ``(hist (B, P, t) long, v (B, P, r_t))``,
+    the kept partial assignments and their contractions with the head cores."""
     b = left.shape[0]
     dev = left.device
     v = left.unsqueeze(1)  # (B, P, r)
@@ -153,12 +145,62 @@ def search(
         gidx = (rows * p + parent).reshape(-1)
         hist = torch.cat([hist.reshape(b * p, -1)[gidx].reshape(b, kk, -1), y.unsqueeze(2)], dim=2)
         v = select_mv(v.reshape(b * p, -1)[gidx], st.table, y.reshape(-1)).reshape(b, kk, -1)
-    p, r = v.shape[1], v.shape[2]
+    return hist, v
+
+
+def _tail_values(plan: SearchPlan, v: torch.Tensor) -> torch.Tensor:
+    """``(B, P, T)`` exact values of every tail completion of the ``(B, P, r_t)`` beams."""
+    b, p, r = v.shape
+    return (v.reshape(b * p, r) @ plan.tail).reshape(b, p, plan.tail.shape[1])
+
+
+def search(
+    plan: SearchPlan, left: torch.Tensor, gen: torch.Generator | None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Best candidate per state.
+
+    Args:
+        plan: the precomputed plan.
+        left: ``(B, r_k)`` left vectors.
+        gen: random generator for ``method="sample"``.
+
+    Returns:
+        ``(indices (B, m) long, values (B,))``: action multi-index and its exact (signed) value.
+    """
+    hist, v = _head(plan, left, gen)
+    b, p = v.shape[:2]
     big = plan.tail.shape[1]
-    vals = (v.reshape(b * p, r) @ plan.tail).reshape(b, p * big)
-    best, flat = vals.max(dim=1)
+    best, flat = _tail_values(plan, v).reshape(b, p * big).max(dim=1)
     parent, tail_idx = flat // big, flat % big
-    idx = torch.cat([hist[torch.arange(b, device=dev), parent], plan.decode[tail_idx]], dim=1)
+    idx = torch.cat([hist[torch.arange(b, device=v.device), parent], plan.decode[tail_idx]], dim=1)
+    return idx, best
+
+
+def search_top(
+    plan: SearchPlan, left: torch.Tensor, gen: torch.Generator | None, top: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ``top`` best candidates per state, best first.
+
+    Each kept beam contributes its best tail completion, so the candidates differ in the head
+    axes (distinct peaks when ``diverse``); with fewer beams than ``top`` the best completions
+    overall are taken. The first candidate is :func:`search`'s answer.
+
+    Returns:
+        ``(indices (B, c, m) long, values (B, c))`` with ``c = min(top, candidates searched)``.
+    """
+    hist, v = _head(plan, left, gen)
+    b, p = v.shape[:2]
+    vals = _tail_values(plan, v)
+    big = vals.shape[2]
+    rows = torch.arange(b, device=v.device).unsqueeze(1)
+    if p >= top:
+        per_beam, tail_idx = vals.max(dim=2)  # (B, P)
+        best, parent = per_beam.topk(top, dim=1)
+        tail_idx = tail_idx.gather(1, parent)
+    else:
+        best, flat = vals.reshape(b, p * big).topk(min(top, p * big), dim=1)
+        parent, tail_idx = flat // big, flat % big
+    idx = torch.cat([hist[rows, parent], plan.decode[tail_idx]], dim=2)
     return idx, best
 
 
