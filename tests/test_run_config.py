@@ -269,3 +269,20 @@ def test_pusher_params_options_reach_the_stored_config(capsys):
     assert pr.params.mu_p == 0.2 and pr.params.reward.mode == "authors"
     assert pr.solver.value.max_rank == 9 and len(given) == 3
     assert pr.grids == get_task("pusher").preset("tiny").grids
+
+
+def test_a_version_1_pusher_run_file_loads_with_its_params(tmp_path):
+    """The pusher's parameters were stored with their derived fields (``c``, ``rho``) and
+    tuples as lists; the migration reads them back to the same preset."""
+    run = tmp_path / "run"
+    assert main(["train", "pusher", "--preset", "tiny", "--out", str(run), "--quiet",
+                 "--iterations", "1", "--eval-every", "0"]) == 0
+    now = read_run(run)
+    d = json.loads((run / "run.json").read_text())
+    v1 = _as_version_1(d)
+    v1["params"] = now.preset.params.to_dict()  # what the version-1 writer stored
+    assert "c" in v1["params"] and "rho" in v1["params"]
+    (run / "run.json").write_text(json.dumps(v1))
+    old = read_run(run)
+    assert old.preset == now.preset and old.preset.grids == now.preset.grids
+    load_policy(run)
