@@ -173,14 +173,13 @@ def _preset_v1(task: Task, name: str, d: dict[str, Any]) -> Any:
     if over or isinstance(stored, dict):
         preset = replace(preset, solver=SolverConfig.from_dict({**base, **over}))
     changes: dict[str, Any] = {}
-    hints = {f.name: f for f in dataclasses.fields(preset)}
-    if isinstance(d.get("params"), dict) and "params" in hints:
-        ptype = type(preset.params)
-        changes["params"] = from_json(ptype, d["params"], "params")
-    if "gamma" in d and "gamma" in hints:
+    names = {f.name for f in dataclasses.fields(preset)}
+    if isinstance(d.get("params"), dict) and "params" in names:
+        changes["params"] = from_json(type(preset.params), d["params"], "params")
+    if "gamma" in d and "gamma" in names:
         changes["gamma"] = from_json(float, d["gamma"], "gamma")
     for key in ("eval_every", "eval_episodes"):
-        if key in hints and isinstance(d.get(key), int):
+        if key in names and isinstance(d.get(key), int):
             changes[key] = d[key]
     return replace(preset, **changes) if changes else preset
 
