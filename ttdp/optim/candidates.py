@@ -16,7 +16,7 @@ from ._search import search_top
 from .condition import check_given
 from .errors import TTGOError
 from .refine import coordinate_ascent
-from .ttgo import ArgmaxResult, Prepared, TTGOConfig, _is_int, _resolve
+from .ttgo import ArgmaxResult, Prepared, TTGOConfig, resolve
 
 __all__ = ["top_actions"]
 
@@ -44,11 +44,11 @@ def top_actions(
     Raises:
         TTGOError: bad ``count`` or ``given`` (as :func:`ttdp.optim.argmax`).
     """
-    if not _is_int(count) or count < 1:
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
         raise TTGOError(f"argument 'count': expected an int >= 1, got {count!r}")
     if given is None:
         raise TTGOError("argument 'given': expected a (N, k) float tensor, got None")
-    prep = _resolve(tt, given, config, False)
+    prep = resolve(tt, given, config, False)
     x = check_given(given, prep.n_given, prep.tt.dtype, prep.tt.device)
     gen = None
     if prep.config.method == "sample":

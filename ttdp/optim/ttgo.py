@@ -263,7 +263,17 @@ def prepare(
     return Prepared(tt, n_given, config, minimize)
 
 
-def _resolve(tt, given, config, minimize: bool) -> Prepared:
+def resolve(
+    tt: TT | Prepared, given: torch.Tensor | None, config: TTGOConfig | None, minimize: bool
+) -> Prepared:
+    """The :class:`Prepared` a search call works with: ``tt`` itself when it is one (then
+    ``config`` must be None or its own), else :func:`prepare` with ``n_given`` read from the
+    width of ``given`` (``(N, k)`` float, or None for ``k = 0``).
+
+    Raises:
+        TTGOError: a Prepared of the other direction or with another config, ``given`` of the
+            wrong form, no axis left to search.
+    """
     if isinstance(tt, Prepared):
         if config is not None and config != tt.config:
             raise TTGOError("argument 'config': a Prepared carries its own config; pass None")
@@ -342,7 +352,7 @@ def argmax(
     Raises:
         TTGOError: ``given`` has the wrong width, is not floating, or holds NaN/inf; bad config.
     """
-    return _run(_resolve(tt, given, config, False), given)
+    return _run(resolve(tt, given, config, False), given)
 
 
 def argmin(
@@ -353,4 +363,4 @@ def argmin(
     Returns:
         :class:`ArgmaxResult` whose ``values`` are the TT values (not negated) at the minimizers.
     """
-    return _run(_resolve(tt, given, config, True), given)
+    return _run(resolve(tt, given, config, True), given)
