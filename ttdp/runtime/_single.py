@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from ..tt.grid import Axis
+from ._prune import Pruner
 
 __all__ = ["AxisLookup", "SinglePath", "factored_wins", "factored_actions"]
 
@@ -67,14 +68,16 @@ class SinglePath:
         lookups: one :class:`AxisLookup` per state TT axis.
         action_matrix: ``(r_s, P)`` contraction of the action cores over the action grid, or
             the factored form ``(first, rest)``: the first action core ``(r_s, n_1, r_1)`` and
-            the contraction of the others ``(r_1, P / n_1)``. One call reads the whole matrix:
-            on large action grids (the paper's: 10,000 actions at rank 100, 8 MB in float64)
-            that is memory-bound, and the factored form reads about half as much.
+            the contraction of the others ``(r_1, P / n_1)``, or a
+            :class:`~ttdp.runtime._prune.Pruner`. A full product reads the whole matrix: on
+            large action grids (the paper's: 10,000 actions at rank 100, 8 MB in float64)
+            that is memory-bound; the factored form reads about half as much on a random TT,
+            the pruner (exact too) a few percent on a smooth one.
         action_table: ``(P, m)`` action values (natural order) of each flat action index.
     """
 
     def __init__(self, cores: list[np.ndarray], lookups: list[AxisLookup],
-                 action_matrix: np.ndarray | tuple[np.ndarray, np.ndarray],
+                 action_matrix: np.ndarray | tuple[np.ndarray, np.ndarray] | Pruner,
                  action_table: np.ndarray) -> None:
         self.lookups = lookups
         self.first = np.ascontiguousarray(cores[0][0])  # (n_1, r_1)
@@ -93,7 +96,10 @@ class SinglePath:
         self.v0 = np.empty(self.first.shape[1], dtype=self.first.dtype)
         self.table = np.ascontiguousarray(action_table)
         p = self.table.shape[0]
-        if isinstance(action_matrix, tuple):
+        self.pruner = action_matrix if isinstance(action_matrix, Pruner) else None
+        if self.pruner is not None:
+            self.matrix = None
+        elif isinstance(action_matrix, tuple):
             first, rest = action_matrix
             n1, r1 = first.shape[1], first.shape[2]
             self.first_action = np.ascontiguousarray(first.reshape(first.shape[0], n1 * r1))
@@ -128,6 +134,8 @@ class SinglePath:
             np.subtract(self.hi[k], self.lo[k], out=v)
             v *= w
             v += self.lo[k]
+        if self.pruner is not None:
+            return self.pruner.best(v)
         if self.matrix is not None:
             np.dot(v, self.matrix, out=self.scores)
         else:

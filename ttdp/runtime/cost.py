@@ -14,6 +14,12 @@ measurements, for the ``quick`` policy and the paper-size one):
   state (its fixed cost is operator dispatch), ``N * (T_TTGO_STATE + k * MACs_a / RATE_GEMM)``
   for a batch, ``MACs_a`` the action-side products of one beam step.
 
+- exact, one state, pruned (:mod:`ttdp.runtime._prune`): ``T_PRUNE + B_p / BW_PRUNE`` for the
+  action side, ``B_p`` the bytes of its bound tables, of the kept blocks' rows and of the
+  candidates' columns (counted on sample states), against ``B_a / BW`` for the full product
+  (``B_a`` the bytes of the action-side matrix or its factored form); the one-state path prunes
+  when that is predicted at most :data:`PRUNE_WIN` times the full product.
+
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
 the control loop's call; exactness is not traded for batch speed (TTGO was optimal on 85-99.8 %
@@ -24,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["predict", "choose"]
+__all__ = ["predict", "choose", "predict_pruned", "PRUNE_WIN"]
 
 T1 = 20e-6  # s: fixed cost of the one-state path (validation, lookups, NumPy calls)
 BW = 2.8e10  # bytes/s: streaming a matrix larger than L2 (measured GEMV, 8 MB float64)
@@ -32,6 +38,9 @@ RATE = 6e10  # itemsize x multiply-adds / s of the batch path, slice traffic inc
 T_TTGO = 1.0e-3  # s: fixed cost of one TTGO call
 T_TTGO_STATE = 20e-6  # s: per state in a TTGO batch
 RATE_TTGO_ONE, RATE_GEMM = 8e9, 4e10  # multiply-adds / s
+T_PRUNE = 12e-6  # s: fixed cost of the pruned search (about 25 small NumPy calls)
+BW_PRUNE = 1e10  # bytes/s: its reads (small GEMVs on gathered rows)
+PRUNE_WIN = 0.75  # prune when predicted at most this share of the full product
 
 
 def _action_macs(ranks: Sequence[int], shape: Sequence[int], ns: int) -> int:
@@ -74,3 +83,18 @@ def choose(pred: dict[str, float], matrix_elements: int, limit: int) -> tuple[st
     return "ttgo", (f"TTGO predicted {1e6 * pred['ttgo_1']:.0f} us per state vs exact "
                     f"{1e6 * pred['exact_1']:.0f} us")
 
+
+
+def predict_pruned(n_blocks: int, block: int, k: int, r: int, kept_blocks: float,
+                   candidates: float, itemsize: int) -> float:
+    """Predicted seconds of the pruned action side of one state.
+
+    Args:
+        n_blocks, block: number of action blocks and actions per block.
+        k, r: basis rank and state-vector length.
+        kept_blocks, candidates: blocks kept and actions scored exactly (means).
+        itemsize: 8 or 4, the dtype of the exact scores (the bounds are float64).
+    """
+    bounds = 8 * (n_blocks * (2 * k + 1) + kept_blocks * block * (k + 1) + 2 * k * r)
+    exact = itemsize * r * (block + candidates)
+    return T_PRUNE + (bounds + exact) / BW_PRUNE

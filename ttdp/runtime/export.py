@@ -86,12 +86,13 @@ def export_solution(solution: Any, path: PathLike, *, projection: Any = None,
     return write_policy_file(path, meta, tensors)
 
 
-def runtime_from_file(path: PathLike, *, method: str = "auto",
-                      admissible: Any = None) -> PolicyRuntime:
+def runtime_from_file(path: PathLike, *, method: str = "auto", admissible: Any = None,
+                      search: str = "auto") -> PolicyRuntime:
     """A :class:`PolicyRuntime` from a policy file (no solver, no pickle).
 
     ``admissible``: the domain constraint to enforce (see :class:`PolicyRuntime`); a file's
     ``"domain"`` entry is data for a loader that can rebuild it (``ttdp.deploy``).
+    ``search``: the one-state search (see :class:`PolicyRuntime`).
 
     Raises:
         PolicyFileError: (one line) missing, corrupt, foreign or inconsistent file.
@@ -114,7 +115,7 @@ def runtime_from_file(path: PathLike, *, method: str = "auto",
             ttgo = TTGOConfig(**{k: v for k, v in m["ttgo"].items() if k in names})
         return PolicyRuntime(cores, sg, ag, tuple(m["state_order"]), tuple(m["action_order"]),
                              projection=m.get("projection"), meta=m, method=method, ttgo=ttgo,
-                             admissible=admissible)
+                             admissible=admissible, search=search)
     except (KeyError, ValueError, TypeError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise PolicyFileError(f"'{os.fspath(path)}' is not a valid ttdp policy file: "

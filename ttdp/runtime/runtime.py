@@ -19,6 +19,15 @@ for 1,000 states on the paper-size grid it was 1.05-2.4x faster, and TTGO was op
 85 % of the states. Larger action grids fall back to TTGO (:func:`ttdp.optim.argmax` with the
 policy's TTGO settings), which is not exact: :attr:`method` and :attr:`method_reason` say which
 is in use and why. The action side and the TTGO fallback are :mod:`ttdp.runtime._actions`.
+
+One-state search (``search="auto"``): on a large action grid the one-state path may replace the
+full ``v @ M`` by the exact pruned enumeration of :mod:`ttdp.runtime._prune` (bounds on blocks
+of neighbouring actions, then exact scores of the few actions that can be the maximum: the same
+argmax). It is taken when the action-side matrix holds at least
+:data:`~ttdp.runtime._prune.PRUNE_MIN` elements and the cost model, fed with the pruner's counts
+on seeded sample states, predicts it at most :data:`~ttdp.runtime.cost.PRUNE_WIN` times the full
+product; ``search="pruned"`` or ``"full"`` forces either. :meth:`search_plan` (and
+:meth:`describe`) say which is used, and why.
 """
 
 from __future__ import annotations
@@ -35,11 +44,12 @@ from ..tt.grid import Grid
 from ._actions import TTGOFallback, action_table, contract_actions, predict_seconds, score_all
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
+from ._prune import PRUNE_MIN, Pruner, decide_search
 from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
 from .cost import choose
 from .projection import Projection, check_projection, project_array, project_batch, project_values
 
-__all__ = ["PolicyRuntime", "EXACT_LIMIT"]
+__all__ = ["PolicyRuntime", "EXACT_LIMIT", "PRUNE_MIN"]
 
 #: Largest ``r_s * P`` (elements of the action-side matrix) solved by exact enumeration.
 EXACT_LIMIT = 2**24
@@ -47,6 +57,7 @@ EXACT_LIMIT = 2**24
 #: factored form (about the per-core L2 cache).
 SINGLE_DENSE_BYTES = 2**21
 _METHODS = ("auto", "exact", "ttgo")
+_SEARCHES = ("auto", "full", "pruned")
 # Batches up to this size go through the scalar path, one state at a time.
 _SCALAR_MAX = 4
 
@@ -69,6 +80,9 @@ class PolicyRuntime:
             :mod:`ttdp.runtime.projection`), applied before the lookup.
         meta: description carried along (from the policy file).
         method: ``"auto"`` (exact when ``r_s * P <= EXACT_LIMIT``), ``"exact"`` or ``"ttgo"``.
+        search: the exact method's one-state action side: ``"auto"`` (cost model),
+            ``"full"`` (every action's score) or ``"pruned"`` (:mod:`ttdp.runtime._prune`);
+            the same actions either way.
         ttgo: TTGO settings for the ``"ttgo"`` method (default :data:`ttdp.optim.POLICY`).
         admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool``
             (natural order, unprojected states), e.g. :meth:`ttdp.dp.Problem.admissible`: a
@@ -83,13 +97,16 @@ class PolicyRuntime:
     def __init__(self, cores: list[torch.Tensor], state_grid: Grid, action_grid: Grid,
                  state_order: tuple[int, ...], action_order: tuple[int, ...], *,
                  projection: Any = None, meta: dict | None = None, method: str = "auto",
-                 ttgo: Any = None, admissible: Any = None) -> None:
+                 ttgo: Any = None, admissible: Any = None, search: str = "auto") -> None:
         ns, na = state_grid.d, action_grid.d
         if not _is_perm(list(state_order), ns) or not _is_perm(list(action_order), na):
             raise ValueError(f"argument 'state_order'/'action_order': expected permutations of "
                              f"range({ns}) and range({na}), got {state_order}, {action_order}")
         if method not in _METHODS:
             raise ValueError(f"argument 'method': expected one of {_METHODS}, got {method!r}")
+        if search not in _SEARCHES:
+            raise ValueError(f"argument 'search': expected one of {_SEARCHES}, got {search!r}")
+        self.search = search
         if admissible is not None and not callable(admissible):
             raise TypeError("argument 'admissible': expected a callable or None")
         self.admissible = admissible
@@ -130,6 +147,8 @@ class PolicyRuntime:
         self._batch: dict[tuple[str, torch.dtype], BatchTables] = {}
         self._cpu: dict[torch.dtype, CpuPlan] = {}
         self._single: dict[torch.dtype, SinglePath] = {}
+        self._plans: dict[torch.dtype, tuple[Pruner | None, dict]] = {}
+        self._prune_base: dict = {}  # the pruner's dtype-independent parts
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
         # discrete state axes accept only their own values (no snapping to the nearest)
         self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
@@ -139,8 +158,8 @@ class PolicyRuntime:
 
     # ----- construction -------------------------------------------------------------------
     @classmethod
-    def load(cls, path: PathLike, *, method: str = "auto",
-             admissible: Any = None) -> PolicyRuntime:
+    def load(cls, path: PathLike, *, method: str = "auto", admissible: Any = None,
+             search: str = "auto") -> PolicyRuntime:
         """Read a ``.ttdp`` policy file (see :mod:`ttdp.runtime.fileformat`).
 
         A file may declare a domain constraint (:attr:`domain`, e.g. the pushing task's: no
@@ -154,15 +173,17 @@ class PolicyRuntime:
         """
         from .export import runtime_from_file
 
-        return runtime_from_file(path, method=method, admissible=admissible)
+        return runtime_from_file(path, method=method, admissible=admissible, search=search)
 
     @classmethod
     def from_solution(cls, solution: Any, *, projection: Any = None,
-                      method: str = "auto", admissible: Any = None) -> PolicyRuntime:
+                      method: str = "auto", admissible: Any = None,
+                      search: str = "auto") -> PolicyRuntime:
         """The runtime of a :class:`ttdp.dp.Solution` in memory (no file round trip)."""
         return cls(list(solution.A.cores), solution.state_grid, solution.action_grid,
                    solution.state_order, solution.action_order, projection=projection,
-                   method=method, ttgo=solution.config.ttgo, admissible=admissible)
+                   method=method, ttgo=solution.config.ttgo, admissible=admissible,
+                   search=search)
 
     def _contract_actions(self) -> torch.Tensor:
         return contract_actions(self.cores[self.n_state :])  # (r_s, P)
@@ -200,6 +221,9 @@ class PolicyRuntime:
                 "action_grid": list(self.action_grid.shape), "action_combinations":
                 self.n_actions, "rank_at_split": self.rank,
                 "ranks": [1] + [int(c.shape[2]) for c in self.cores],
+                "one_state_search": ({str(d).replace("torch.", ""): self.search_plan(d)
+                                      for d in (torch.float64, torch.float32)}
+                                     if self.method == "exact" else None),
                 "multiply_adds_per_state": flops_per_state(self.cores[: self.n_state],
                                                            self.n_actions)}
 
@@ -209,12 +233,36 @@ class PolicyRuntime:
         if sp is None:
             npd = np.float32 if dtype == torch.float32 else np.float64
             cores = [c.numpy().astype(npd) for c in self.cores[: self.n_state]]
-            mat = self._single_matrix()
-            mat = (tuple(m.numpy().astype(npd) for m in mat) if isinstance(mat, tuple)
-                   else mat.numpy().astype(npd))
+            mat = self._search(dtype)[0]
+            if mat is None:
+                mat = self._single_matrix()
+                mat = (tuple(m.numpy().astype(npd) for m in mat) if isinstance(mat, tuple)
+                       else mat.numpy().astype(npd))
             sp = SinglePath(cores, self._lookups, mat, self.action_table.numpy().astype(npd))
             self._single[dtype] = sp
         return sp
+
+    def search_plan(self, dtype: torch.dtype = torch.float64) -> dict[str, Any]:
+        """How the exact method's one-state path scores the actions in ``dtype``:
+        ``{"search": "full" | "pruned", "reason", ...}`` with, where the cost model ran, the
+        predicted seconds of both (``"predicted_seconds"``) and the pruner's basis rank, blocks
+        and mean counts on the sample states. Decided on first use (the pruner's tables and
+        its calibration: a fraction of a second on the paper's grid)."""
+        if self.method != "exact":
+            raise ValueError(f"this runtime uses method {self.method!r}; the one-state search "
+                             f"is part of 'exact'")
+        return dict(self._search(dtype)[1])
+
+    def _search(self, dtype: torch.dtype) -> tuple[Pruner | None, dict[str, Any]]:
+        plan = self._plans.get(dtype)
+        if plan is None:
+            r_s, n1, r1 = (int(v) for v in self.cores[self.n_state].shape)
+            full = (r_s * n1 * r1 + r1 * (self.n_actions // n1) if self._factored_wins()
+                    else self.rank * self.n_actions)  # elements a full product reads
+            plan = self._plans[dtype] = decide_search(
+                self.search, self.action_matrix, self.action_grid_tt,
+                self.cores[: self.n_state], self._lookups, full, dtype, self._prune_base)
+        return plan
 
     def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
         return predict_seconds(self.cores, self.state_grid_tt, self.n_actions,

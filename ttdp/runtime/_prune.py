@@ -1,0 +1,296 @@
+"""Exact pruned enumeration: the one-state argmax of ``v @ M`` without reading all of ``M``.
+
+The one-state path ends with ``argmax_a v . M[:, a]`` over the ``P`` columns of the ``(r, P)``
+action-side matrix. On the paper's grid (10,000 actions, rank 100-200) reading ``M`` is most of
+the call, and it is memory-bound. An advantage TT of a real task is smooth in the actions: ``M``
+is close to a low-rank matrix and neighbouring columns are close. So, once per policy:
+
+- a rank-``k`` orthonormal basis ``U`` ``(r, k)`` (top eigenvectors of ``M M^T``), the
+  coordinates ``W = U^T M`` ``(k, P)`` and each column's residual norm
+  ``e_a = ||M_a - U W_a||``;
+- the actions in blocks of neighbouring nodes (tiles of :data:`TILE` nodes along each
+  continuous action axis, one node along discrete ones: 25 actions on the pusher's grid); per
+  block ``g`` the midpoint ``c_g`` and the half-range ``h_g`` of ``W`` over its actions, and the
+  largest residual norm.
+
+A call with state vector ``v``: ``z = U^T v``, ``rho = ||v - U z||``. As
+``v . M_a = z . W_a + (v - U z) . (M_a - U W_a)`` (up to the rounding of ``U``'s orthogonality,
+``gmax`` below),
+
+    v . M_a <= z . c_g + |z| . h_g + rho * max_{a in g} e_a      for every action a of block g,
+    v . M_a <= z . W_a + rho * e_a.
+
+The exact scores of the block with the highest bound give a lower bound ``L`` of the maximum;
+the blocks whose bound is below ``L`` are dropped, then the actions of the other blocks whose
+own bound is below ``L``; the remaining candidates are scored exactly (rows of ``M`` in the
+call's dtype). The bounds are computed in float64 and compared with a margin that covers the
+rounding of ``L`` (an ``r``-term dot product in the call's dtype) and of the bounds, so every
+action that can be the maximum stays a candidate: the answer is the argmax over the whole grid
+(the first maximal action on ties, as :func:`numpy.argmax`; actions whose scores differ only
+by round-off may be resolved differently, as with any other summation order).
+
+How much is pruned depends on the TT (it is exact either way, and no slower than about a full
+pass on a TT that is not smooth): :func:`calibrate` counts the blocks and candidates on seeded
+sample states and :func:`ttdp.runtime.cost.predict_pruned` turns them into seconds, against
+which the runtime weighs the full product.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from ..tt.grid import Grid
+from .cost import BW, PRUNE_WIN, predict_pruned
+
+__all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "block_ids", "block_rows",
+           "PruneTables", "Pruner", "eigenbasis", "calibrate", "sample_vectors"]
+
+#: Nodes per block along each continuous action axis.
+TILE = 5
+#: Basis ranks ``k`` tried by :func:`calibrate` (those below the rank ``r``).
+RANKS = (16, 24, 32)
+#: Fewest elements of the action-side matrix for which ``search="auto"`` considers pruning
+#: (below, the full product is in cache and takes a few microseconds).
+PRUNE_MIN = 2**17
+#: Seeded sample states of the cost model.
+N_SAMPLES = 64
+# relative slack on norms computed in float64 (their own rounding is ~1e-15)
+_SLACK = 1e-12
+
+
+def block_ids(sizes: Sequence[int], discrete: Sequence[bool], tile: int = TILE) -> np.ndarray:
+    """Flat action indices (raveled in C order over ``sizes``, as the action-side matrix's
+    columns) of each block: ``(G, b)`` int64. A block spans ``tile`` consecutive nodes of each
+    continuous axis (``min(tile, n)``) and one node of each discrete one; blocks at the upper
+    end of an axis repeat its last node (a repeated action changes no argmax)."""
+    sizes = [int(n) for n in sizes]
+    tiles = [1 if d else min(tile, n) for n, d in zip(sizes, discrete, strict=True)]
+    strides = np.cumprod([1] + sizes[::-1])[:-1][::-1]
+    m = len(sizes)
+    flat = np.zeros([1] * (2 * m), dtype=np.int64)
+    for j, (n, t) in enumerate(zip(sizes, tiles, strict=True)):
+        starts = np.arange(0, n, t)
+        node = np.minimum(starts[:, None] + np.arange(t)[None], n - 1) * strides[j]
+        shape = [1] * (2 * m)
+        shape[j], shape[m + j] = len(starts), t
+        flat = flat + node.reshape(shape)
+    return np.ascontiguousarray(flat.reshape(-1, math.prod(tiles)))
+
+
+def eigenbasis(matrix: np.ndarray) -> np.ndarray:
+    """Orthonormal eigenvectors of ``M M^T`` by decreasing eigenvalue: ``(r, r)`` float64 for
+    ``matrix (r, P)`` float64 (the left singular vectors of ``M``; only their orthonormality
+    matters for exactness, not their accuracy)."""
+    _, vecs = np.linalg.eigh(matrix @ matrix.T)
+    return np.ascontiguousarray(vecs[:, ::-1])
+
+
+class PruneTables:
+    """The float64 bound tables of one basis rank (independent of the call's dtype).
+
+    Args:
+        matrix: ``(r, P)`` float64 action-side matrix.
+        basis: ``(r, k)`` float64 orthonormal columns.
+        ids: ``(G, b)`` flat action indices of the blocks (:func:`block_ids`).
+    """
+
+    def __init__(self, matrix: np.ndarray, basis: np.ndarray, ids: np.ndarray) -> None:
+        r, _ = matrix.shape
+        k = basis.shape[1]
+        w = basis.T @ matrix  # (k, P)
+        res = matrix - basis @ w
+        norms = np.sqrt(np.einsum("ij,ij->j", matrix, matrix))
+        e = np.sqrt(np.einsum("ij,ij->j", res, res)) * (1 + _SLACK) + _SLACK * norms
+        # the residual's part along the basis (zero up to U's rounding) enters the margin
+        along = basis.T @ res
+        self.gmax = float(np.sqrt(np.einsum("ij,ij->j", along, along)).max())
+        wb = w[:, ids]  # (k, G, b)
+        c = 0.5 * (wb.min(2) + wb.max(2))
+        h = np.abs(wb - c[:, :, None]).max(2) * (1 + _SLACK)
+        emax = e[ids].max(1)
+        # one GEMV per stage: [c | emax | h] @ [z, rho, |z|] and [W_a | e_a] @ [z, rho]
+        self.bounds = np.ascontiguousarray(np.concatenate([c.T, emax[:, None], h.T], 1))
+        self.rows = np.ascontiguousarray(np.concatenate([w.T, e[:, None]], 1)[ids])
+        self.basis_t = np.ascontiguousarray(basis.T)
+        self.basis = np.ascontiguousarray(basis)
+        self.ids = ids
+        self.k, self.r = k, r
+        self.mmax = float(norms.max())
+        self.scale = float(max(self.mmax, np.abs(self.bounds).sum(1).max(),
+                               np.abs(self.rows).sum(2).max()))
+
+
+class Pruner:
+    """The pruned argmax for one dtype.
+
+    Args:
+        tables: :class:`PruneTables` (float64 bounds).
+        mrows: :func:`block_rows` of the action-side matrix in the call's dtype (float32 or
+            float64).
+    """
+
+    def __init__(self, tables: PruneTables, mrows: np.ndarray) -> None:
+        t = self.t = tables
+        g, b = t.ids.shape
+        if mrows.shape != (g * b, t.r):
+            raise ValueError(f"argument 'mrows': expected shape {(g * b, t.r)}, got "
+                             f"{mrows.shape}")
+        self.block = b
+        self.mrows = mrows
+        self.mblocks = mrows.reshape(g, b, t.r)
+        self.flat_ids = t.ids.ravel()
+        self.row_of = np.arange(g * b).reshape(g, b)
+        k = t.k
+        self.zz = np.empty(2 * k + 1)  # [z, rho, |z|]
+        self.res = np.empty(t.r)
+        self.ub = np.empty(g)
+        # margin per unit ||v||: rounding of L (r-term sum in the call's dtype, and M's own
+        # rounding to it) plus that of the float64 bounds and U's orthogonality
+        eps = float(np.finfo(mrows.dtype).eps)
+        self.tol_per_norm = ((t.r + 2) * eps * t.mmax + 1e-10 * t.scale + 2 * t.gmax)
+        self.last = (0, 0)  # (blocks kept, candidates scored) of the latest call
+
+    def best(self, v: np.ndarray) -> int:
+        """Flat action index of ``argmax_a v . M[:, a]`` (first one on ties).
+
+        Args:
+            v: ``(r,)`` state vector in the pruner's dtype.
+        """
+        t, k, zz = self.t, self.t.k, self.zz
+        v64 = v if v.dtype == np.float64 else v.astype(np.float64)
+        z = np.dot(t.basis_t, v64, out=zz[:k])
+        res = self.res
+        np.dot(t.basis, z, out=res)
+        np.subtract(v64, res, out=res)
+        zz[k] = math.sqrt(float(np.dot(res, res))) * (1 + _SLACK)
+        np.abs(z, out=zz[k + 1 :])
+        tol = self.tol_per_norm * math.sqrt(float(np.dot(v64, v64)))
+        ub = np.dot(t.bounds, zz, out=self.ub)
+        g0 = int(ub.argmax())
+        s0 = np.dot(self.mblocks[g0], v)
+        lo = float(s0.max()) - tol
+        sel = np.flatnonzero(ub >= lo)
+        if len(sel) == 1:  # the first block holds every candidate
+            self.last = (1, self.block)
+            return int(t.ids[g0][s0 == s0.max()].min())
+        ua = np.dot(t.rows[sel].reshape(-1, k + 1), zz[: k + 1])
+        keep = np.flatnonzero(ua >= lo)
+        rows = self.row_of[sel].ravel()[keep]
+        s = np.dot(self.mrows[rows], v)
+        self.last = (len(sel), len(rows))
+        return int(self.flat_ids[rows[s == s.max()]].min())
+
+
+def block_rows(matrix: np.ndarray, ids: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """The columns of ``matrix (r, P)`` in block order, as rows: ``(G b, r)`` in ``dtype``
+    (block ``g`` is rows ``g b .. g b + b - 1``)."""
+    return np.ascontiguousarray(matrix.T[ids.ravel()].astype(dtype))
+
+
+def sample_vectors(cores: list[np.ndarray], lookups: Sequence, n: int, seed: int = 0
+                   ) -> np.ndarray:
+    """State-side row vectors of ``n`` seeded random states: ``(n, r_s)`` float64.
+
+    Args:
+        cores: state-side cores in TT order, ``(r, n_j, r')`` float64.
+        lookups: one :class:`~ttdp.runtime._single.AxisLookup` per state TT axis (uniform
+            between the first and last node of a continuous axis, over the period of a
+            periodic one, a random node of a discrete one).
+    """
+    g = np.random.default_rng(seed)
+    out = np.empty((n, cores[-1].shape[2]))
+    for s in range(n):
+        v = np.ones(1)
+        for c, lk in zip(cores, lookups, strict=True):
+            if lk.kind == 2:
+                i0, i1, w = lk.locate(lk.nodes[int(g.integers(lk.n))])
+            else:
+                hi = lk.lo + lk.period if lk.kind == 1 else lk.hi
+                i0, i1, w = lk.locate(float(g.uniform(lk.lo, hi)))
+            v = (1.0 - w) * (v @ c[:, i0]) + w * (v @ c[:, i1])
+        out[s] = v
+    return out
+
+
+def calibrate(matrix: np.ndarray, basis: np.ndarray, ids: np.ndarray, vectors: np.ndarray,
+              dtype: np.dtype, ranks: Sequence[int] = RANKS) -> tuple[Pruner | None, dict]:
+    """The pruner of the basis rank with the lowest predicted one-state seconds on ``vectors``.
+
+    Args:
+        matrix: ``(r, P)`` float64; basis: :func:`eigenbasis` of it; ids: :func:`block_ids`.
+        vectors: ``(S, r)`` float64 sample state vectors (:func:`sample_vectors`).
+        dtype: the call's NumPy dtype (the margin and the bytes of the exact scores).
+        ranks: basis ranks to try (those below ``r``).
+
+    Returns:
+        ``(pruner, report)``: the chosen :class:`Pruner` (None when no rank of ``ranks`` is
+        below ``r``) and ``{"k", "seconds", "kept_blocks", "candidates"}`` of it (predicted
+        seconds of the search, blocks kept and actions scored exactly: means over the samples).
+    """
+    r = matrix.shape[0]
+    dt = np.dtype(dtype)
+    mrows = block_rows(matrix, ids, dt)
+    g, b = ids.shape
+    best: tuple[Pruner | None, dict] = (None, {"seconds": math.inf})
+    for k in ranks:
+        if k >= r:
+            continue
+        pr = Pruner(PruneTables(matrix, basis[:, :k], ids), mrows)
+        counts = np.empty((len(vectors), 2))
+        for i, v in enumerate(vectors.astype(dt)):
+            pr.best(v)
+            counts[i] = pr.last
+        kept, cand = (float(c) for c in counts.mean(0))
+        sec = predict_pruned(g, b, k, r, kept, cand, dt.itemsize)
+        if sec < best[1]["seconds"]:
+            best = (pr, {"k": k, "seconds": sec, "kept_blocks": kept, "candidates": cand})
+    return best
+
+
+def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
+                  state_cores: list[torch.Tensor], lookups: Sequence, full_elements: int,
+                  dtype: torch.dtype, cache: dict) -> tuple[Pruner | None, dict]:
+    """The one-state action side of :class:`~ttdp.runtime.PolicyRuntime` for ``dtype``.
+
+    Args:
+        search: ``"auto"``, ``"full"`` or ``"pruned"``.
+        matrix: ``(r, P)`` float64 action-side matrix; action_grid_tt: the action grid in TT
+            order (its blocks); state_cores, lookups: the state side (sample vectors).
+        full_elements: elements a full product reads (the matrix or its factored form).
+        dtype: the call's dtype. cache: per-runtime dict for the dtype-independent parts.
+
+    Returns:
+        ``(pruner or None, report)``, report ``{"search": "full" | "pruned", "reason", ...}``.
+    """
+    r, p = (int(n) for n in matrix.shape)
+    npd = np.dtype(np.float32 if dtype == torch.float32 else np.float64)
+    if search == "full":
+        return None, {"search": "full", "reason": "search 'full' requested"}
+    if search == "auto" and r * p < PRUNE_MIN:
+        return None, {"search": "full", "reason": (
+            f"the action-side matrix holds {r * p:,} elements (< {PRUNE_MIN:,}): the full "
+            f"product is cheap")}
+    if not cache:
+        m = matrix.numpy()
+        cores = [c.to(torch.float64).numpy() for c in state_cores]
+        cache.update(matrix=m, basis=eigenbasis(m), vectors=sample_vectors(
+            cores, lookups, N_SAMPLES), ids=block_ids(
+            action_grid_tt.shape, [a.is_discrete for a in action_grid_tt.axes]))
+    ranks = tuple(k for k in RANKS if k < r) or (r // 2,)
+    ids = cache["ids"]
+    pruner, rep = calibrate(cache["matrix"], cache["basis"], ids, cache["vectors"], npd, ranks)
+    full_s = npd.itemsize * full_elements / BW
+    info = {"predicted_seconds": {"full": full_s, "pruned": rep["seconds"]},
+            "basis_rank": rep["k"], "blocks": int(ids.shape[0]), "block_size": int(ids.shape[1]),
+            "mean_kept_blocks": rep["kept_blocks"], "mean_candidates": rep["candidates"]}
+    pred = (f"pruned predicted {1e6 * rep['seconds']:.0f} us vs full {1e6 * full_s:.0f} us "
+            f"(action side, {npd.name}, {N_SAMPLES} sample states)")
+    if search == "pruned":
+        return pruner, {"search": "pruned", "reason": "search 'pruned' requested", **info}
+    if rep["seconds"] <= PRUNE_WIN * full_s:
+        return pruner, {"search": "pruned", "reason": pred, **info}
+    return None, {"search": "full", "reason": pred, **info}
