@@ -52,7 +52,7 @@ __all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "block_ids", "block_ro
 #: Nodes per block along each continuous action axis.
 TILE = 5
 #: Basis ranks ``k`` tried by :func:`calibrate` (those below the rank ``r``).
-RANKS = (16, 24, 32)
+RANKS = (8, 16, 24, 32)
 #: Fewest elements of the action-side matrix for which ``search="auto"`` considers pruning
 #: (below, the full product is in cache and takes a few microseconds).
 PRUNE_MIN = 2**17
@@ -176,12 +176,23 @@ class Pruner:
         sel = np.flatnonzero(ub >= lo)
         if len(sel) == 1:  # the first block holds every candidate
             self.last = (1, self.block)
-            return int(t.ids[g0][s0 == s0.max()].min())
+            return self._pick(self.row_of[g0], s0, v, tol)
         ua = np.dot(t.rows[sel].reshape(-1, k + 1), zz[: k + 1])
         keep = np.flatnonzero(ua >= lo)
         rows = self.row_of[sel].ravel()[keep]
-        s = np.dot(self.mrows[rows], v)
         self.last = (len(sel), len(rows))
+        return self._pick(rows, np.dot(self.mrows[rows], v), v, tol)
+
+    def _pick(self, rows: np.ndarray, s: np.ndarray, v: np.ndarray, tol: float) -> int:
+        """The first action of the best score among ``rows`` (scores ``s``). A GEMV may sum
+        rows in different orders (unrolled and remainder loops), so the scores within its
+        round-off of the best are summed again row by row, in one order for all: identical
+        columns then tie exactly, and the first one wins."""
+        near = np.flatnonzero(s >= float(s.max()) - tol)
+        if len(near) == 1:
+            return int(self.flat_ids[rows[near[0]]])
+        rows = rows[near]
+        s = (self.mrows[rows] * v).sum(1)
         return int(self.flat_ids[rows[s == s.max()]].min())
 
 
