@@ -3,7 +3,7 @@
 Usage::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_policy.py RUN_DIR [--paper] [--evaluate] \
-        [--threads 1] [--no-write]
+        [--paper-checkpoints FILE ...] [--threads 1] [--no-write]
 
 ``RUN_DIR`` is a trained run (the README's: ``ttdp train pusher --preset quick``). Its policy is
 exported with ``ttdp export`` (file size, load time), then, in the same run, in float64 and
@@ -21,7 +21,14 @@ for the current CPU path and for the torch path it replaced (which non-CPU devic
 and prints the cost model's predictions (:mod:`ttdp.runtime.cost`) beside the measurements.
 ``--paper`` adds a policy on the ``paper`` preset's grids (200 nodes per continuous state axis,
 50 x 50 x 4 actions) with rank-100 smooth random cores, since a paper policy is not trained
-here: its latency is that of a real one of the same ranks, its actions are not. ``--evaluate``
+here: its latency is that of a real one of the same ranks, its actions are not. With
+``--paper``, the checkpoints of ``paper``-preset training runs given by ``--paper-checkpoints``
+(default ``runs/la4/checkpoint.pt`` and ``runs/pI/checkpoint.pt``, two runs trained on this
+machine; not in the repository: missing files are skipped with a message) add the real
+paper-grid policies: the runtime's one-state search (full product against the exact pruned
+enumeration of ``ttdp/runtime/_prune.py``, for one state repeated and for 10,000 different
+states) and its actions against brute force. Every policy of the action-grid size where the
+pruning is considered gets that one-state search table. ``--evaluate``
 times the README's evaluation (1,000 episodes, ``--set full``) with ``Policy.act`` and with the
 runtime. Writes the ``## Policy runtime`` section of ``benchmarks/RESULTS.md``.
 
@@ -55,6 +62,7 @@ from ttdp.dp import Policy, Solution, SolverConfig  # noqa: E402
 from ttdp.optim import EXACT  # noqa: E402
 from ttdp.runs import load_policy  # noqa: E402
 from ttdp.runtime import PolicyRuntime, export_onnx  # noqa: E402
+from ttdp.runtime._prune import PRUNE_MIN  # noqa: E402
 from ttdp.systems.pusher_slider import (  # noqa: E402
     PAPER,
     PAPER_GRID,
@@ -231,6 +239,70 @@ def stage_rows(rt: PolicyRuntime, x: torch.Tensor, reps: int = 30) -> list[str]:
     return out
 
 
+def search_rows(sol: Solution, params, calls: int) -> list[str]:
+    """One-state latency of the runtime with the full product and with the exact pruned
+    search, float64 and float32: one state repeated (as the main table) and ``calls``
+    different random states in turn (each call's slices and candidates are new)."""
+    proj = projection_spec(params)
+    x = states(calls, seed=1)  # row 0: the main table's one state
+    rts = {m: PolicyRuntime.from_solution(sol, projection=proj, search=m)
+           for m in ("auto", "full", "pruned")}
+    out = ["| dtype | one-state search | chosen by `auto` | one state repeated, median (us) | "
+           f"p99 (us) | {calls:,} different states, median (us) | p99 (us) | mean (us) | "
+           f"same actions as full ({calls:,} states) |",
+           "|---|---|---|---:|---:|---:|---:|---:|---|"]
+    notes = []
+    for dtype in (torch.float64, torch.float32):
+        xd = x.to(dtype)
+        rows = [xd[i].numpy() for i in range(calls)]
+        plan = rts["auto"].search_plan(dtype)
+        notes.append(f"{str(dtype)[6:]}: `auto` chose **{plan['search']}** ({plan['reason']}"
+                     + (f"; basis rank {plan['basis_rank']}, {plan['blocks']} blocks of "
+                        f"{plan['block_size']}, on the sample states {plan['mean_kept_blocks']:.0f}"
+                        f" blocks kept and {plan['mean_candidates']:.0f} actions scored exactly"
+                        if "basis_rank" in plan else "") + ")")
+        acts = {}
+        for m in ("full", "pruned"):
+            rt = rts[m]
+            acts[m] = np.stack([rt.act(r) for r in rows])
+            med, p99 = per_call(lambda rt=rt, o=rows[0]: rt.act(o), calls)
+            ts = np.empty(calls)
+            for i in range(calls):
+                t0 = time.perf_counter()
+                rt.act(rows[i])
+                ts[i] = time.perf_counter() - t0
+            same = "—" if m == "full" else str(bool((acts["full"] == acts[m]).all()))
+            out.append(f"| {str(dtype)[6:]} | {m} | {'yes' if plan['search'] == m else ''} | "
+                       f"{1e6 * med:.1f} | {1e6 * p99:.1f} | {1e6 * np.median(ts):.1f} | "
+                       f"{1e6 * np.percentile(ts, 99):.1f} | {1e6 * ts.mean():.1f} | {same} |")
+            print(f"  search {dtype} {m}: done", file=sys.stderr, flush=True)
+    return out + ["", "; ".join(notes) + "."]
+
+
+def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> list[str]:
+    """The real paper-grid policy: its runtime against brute force, and the search table."""
+    proj = projection_spec(PAPER)
+    pol = Policy(sol, project=lambda x: project(x, PAPER, validate=False))
+    brute = Policy(sol, ttgo=EXACT, project=pol.project)
+    t0 = time.perf_counter()
+    rt = PolicyRuntime.from_solution(sol, projection=proj)
+    for dtype in (torch.float64, torch.float32):
+        rt.act(states(1, seed=0)[0].to(dtype))  # builds the one-state tables
+    build = time.perf_counter() - t0
+    x = states(n_check, seed=1)
+    want = brute.act(x)
+    batch = bool(torch.equal(rt.act(x), want))
+    single = bool(torch.equal(torch.stack([rt.act(s) for s in x]), want))
+    d = rt.describe()
+    lines = [f"**{name}**: {d['method']} enumeration of {rt.n_actions:,} actions, rank "
+             f"{rt.rank} at the state/action split, ranks {d['ranks']}. Runtime actions equal "
+             f"brute force (`Policy`, EXACT) on {n_check:,} random states: batch path "
+             f"**{batch}**, one-state path (one call per state, the search `auto` chose) "
+             f"**{single}**. Runtime construction with both dtypes' one-state tables (the "
+             f"pruner's included): {build:.2f} s.", ""]
+    return lines + search_rows(sol, PAPER, calls)
+
+
 def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
                  n_check: int = 10_000) -> list[str]:
     """Rows of the latency tables for one policy, both dtypes."""
@@ -304,6 +376,9 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
               "*before*: the torch batch path of the previous version, still used on non-CPU "
               "devices; *now*: the CPU path of `ttdp/runtime/_cpu.py`):", ""]
     lines += stage_rows(rt, x, reps=30 if rt.n_actions < 5000 else 5)
+    if rt.rank * rt.n_actions >= PRUNE_MIN:
+        lines += ["", "One-state search (`ttdp/runtime/_prune.py`):", ""]
+        lines += search_rows(sol, params, calls)
     return lines
 
 
@@ -313,6 +388,9 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true", help="add the paper-size synthetic policy")
     ap.add_argument("--evaluate", action="store_true",
                     help="time the README's 1,000-episode evaluation, before and after")
+    ap.add_argument("--paper-checkpoints", nargs="*",
+                    default=["runs/la4/checkpoint.pt", "runs/pI/checkpoint.pt"],
+                    help="checkpoints of paper-preset runs (with --paper; missing: skipped)")
     ap.add_argument("--calls", type=int, default=10_000, help="calls for the one-state timing")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
@@ -356,6 +434,14 @@ def main() -> None:
             out.append("")
             out += bench_policy("paper-size synthetic policy (rank 100)", sol, PAPER, folder,
                                 a.calls, n_check=2_000)
+            for ck in a.paper_checkpoints:
+                if not Path(ck).is_file():
+                    print(f"  {ck}: not found, its rows are skipped", file=sys.stderr)
+                    continue
+                print(f"  real paper policy {ck} ...", file=sys.stderr, flush=True)
+                real = Solution.load(ck)
+                out += ["", *bench_real(f"real `paper` policy ({ck}, iteration "
+                                        f"{real.iterations})", real, a.calls)]
     if a.evaluate:
         print("  evaluation ...", file=sys.stderr, flush=True)
         rt, _ = load_runtime(a.run)

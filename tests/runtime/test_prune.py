@@ -118,7 +118,7 @@ def test_pruned_equals_dense_reference_float64(case):
     if kind == "smooth":  # it prunes: a small share of the 10,000 actions is scored exactly
         assert plan["mean_candidates"] < 500 and plan["mean_kept_blocks"] < 50
     else:  # little to prune on a random TT, still exact
-        assert plan["mean_candidates"] > 2000
+        assert plan["mean_kept_blocks"] > 300  # of 400
 
 
 def test_pruned_float32_equals_full_float32_except_near_ties(case):

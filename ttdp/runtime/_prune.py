@@ -44,7 +44,7 @@ import numpy as np
 import torch
 
 from ..tt.grid import Grid
-from .cost import BW, PRUNE_WIN, predict_pruned
+from .cost import PRUNE_WIN, predict_full_action, predict_pruned
 
 __all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "block_ids", "block_rows",
            "PruneTables", "Pruner", "eigenbasis", "calibrate", "sample_vectors"]
@@ -294,7 +294,7 @@ def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
     ranks = tuple(k for k in RANKS if k < r) or (r // 2,)
     ids = cache["ids"]
     pruner, rep = calibrate(cache["matrix"], cache["basis"], ids, cache["vectors"], npd, ranks)
-    full_s = npd.itemsize * full_elements / BW
+    full_s = predict_full_action(full_elements, npd.itemsize)
     info = {"predicted_seconds": {"full": full_s, "pruned": rep["seconds"]},
             "basis_rank": rep["k"], "blocks": int(ids.shape[0]), "block_size": int(ids.shape[1]),
             "mean_kept_blocks": rep["kept_blocks"], "mean_candidates": rep["candidates"]}

@@ -14,11 +14,14 @@ measurements, for the ``quick`` policy and the paper-size one):
   state (its fixed cost is operator dispatch), ``N * (T_TTGO_STATE + k * MACs_a / RATE_GEMM)``
   for a batch, ``MACs_a`` the action-side products of one beam step.
 
-- exact, one state, pruned (:mod:`ttdp.runtime._prune`): ``T_PRUNE + B_p / BW_PRUNE`` for the
-  action side, ``B_p`` the bytes of its bound tables, of the kept blocks' rows and of the
-  candidates' columns (counted on sample states), against ``B_a / BW`` for the full product
-  (``B_a`` the bytes of the action-side matrix or its factored form); the one-state path prunes
-  when that is predicted at most :data:`PRUNE_WIN` times the full product.
+- exact, one state, pruned (:mod:`ttdp.runtime._prune`): for the action side,
+  ``T_PRUNE + B_b / BW_STREAM + (B_k + B_c) / BW_GATHER + C * T_ROW``, ``B_b`` the bytes of the
+  block bounds, ``B_k`` those of the kept blocks' rows, ``B_c`` those of the ``C`` candidates'
+  columns (counted on sample states), against ``B_a / BW_FULL`` for the full product (``B_a``
+  the bytes of the action-side matrix or its factored form; fitted to the one-state path's
+  action side on the paper grid, dense and factored, where ``BW`` alone predicts it about 2x
+  too fast); the one-state path prunes when that is predicted at most :data:`PRUNE_WIN` times
+  the full product.
 
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
@@ -30,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["predict", "choose", "predict_pruned", "PRUNE_WIN"]
+__all__ = ["predict", "choose", "predict_pruned", "predict_full_action", "PRUNE_WIN"]
 
 T1 = 20e-6  # s: fixed cost of the one-state path (validation, lookups, NumPy calls)
 BW = 2.8e10  # bytes/s: streaming a matrix larger than L2 (measured GEMV, 8 MB float64)
@@ -38,8 +41,10 @@ RATE = 6e10  # itemsize x multiply-adds / s of the batch path, slice traffic inc
 T_TTGO = 1.0e-3  # s: fixed cost of one TTGO call
 T_TTGO_STATE = 20e-6  # s: per state in a TTGO batch
 RATE_TTGO_ONE, RATE_GEMM = 8e9, 4e10  # multiply-adds / s
-T_PRUNE = 12e-6  # s: fixed cost of the pruned search (about 25 small NumPy calls)
-BW_PRUNE = 1e10  # bytes/s: its reads (small GEMVs on gathered rows)
+T_PRUNE = 10e-6  # s: fixed cost of the pruned search (about 30 small NumPy calls)
+BW_STREAM, BW_GATHER = 3e10, 1e10  # bytes/s: its contiguous reads, its gathered rows
+T_ROW = 5e-8  # s: per candidate scored exactly (the row gather)
+BW_FULL = 1.4e10  # bytes/s: the one-state path's full product (dense or factored)
 PRUNE_WIN = 0.75  # prune when predicted at most this share of the full product
 
 
@@ -95,6 +100,11 @@ def predict_pruned(n_blocks: int, block: int, k: int, r: int, kept_blocks: float
         kept_blocks, candidates: blocks kept and actions scored exactly (means).
         itemsize: 8 or 4, the dtype of the exact scores (the bounds are float64).
     """
-    bounds = 8 * (n_blocks * (2 * k + 1) + kept_blocks * block * (k + 1) + 2 * k * r)
-    exact = itemsize * r * (block + candidates)
-    return T_PRUNE + (bounds + exact) / BW_PRUNE
+    stream = 8 * (n_blocks * (2 * k + 1) + 2 * k * r)
+    gather = 8 * kept_blocks * block * (k + 1) + itemsize * r * (block + candidates)
+    return T_PRUNE + stream / BW_STREAM + gather / BW_GATHER + candidates * T_ROW
+
+
+def predict_full_action(elements: int, itemsize: int) -> float:
+    """Predicted seconds of the one-state path's full action side reading ``elements``."""
+    return itemsize * elements / BW_FULL
