@@ -300,6 +300,7 @@ def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> lis
              f"**{batch}**, one-state path (one call per state, the search `auto` chose) "
              f"**{single}**. Runtime construction with both dtypes' one-state tables (the "
              f"pruner's included): {build:.2f} s.", ""]
+    del rt, pol, brute  # the search table builds its own runtimes
     return lines + search_rows(sol, PAPER, calls)
 
 
