@@ -249,7 +249,7 @@ def search_rows(sol: Solution, params, calls: int) -> list[str]:
            for m in ("auto", "full", "pruned")}
     out = ["| dtype | one-state search | chosen by `auto` | one state repeated, median (us) | "
            f"p99 (us) | {calls:,} different states, median (us) | p99 (us) | mean (us) | "
-           f"same actions as full ({calls:,} states) |",
+           f"actions as full ({calls:,} states) |",
            "|---|---|---|---:|---:|---:|---:|---:|---|"]
     notes = []
     for dtype in (torch.float64, torch.float32):
@@ -271,12 +271,29 @@ def search_rows(sol: Solution, params, calls: int) -> list[str]:
                 t0 = time.perf_counter()
                 rt.act(rows[i])
                 ts[i] = time.perf_counter() - t0
-            same = "—" if m == "full" else str(bool((acts["full"] == acts[m]).all()))
+            same = ("—" if m == "full" else
+                    _agreement(rts["full"], xd.double(), acts["full"], acts[m]))
             out.append(f"| {str(dtype)[6:]} | {m} | {'yes' if plan['search'] == m else ''} | "
                        f"{1e6 * med:.1f} | {1e6 * p99:.1f} | {1e6 * np.median(ts):.1f} | "
                        f"{1e6 * np.percentile(ts, 99):.1f} | {1e6 * ts.mean():.1f} | {same} |")
             print(f"  search {dtype} {m}: done", file=sys.stderr, flush=True)
     return out + ["", "; ".join(notes) + "."]
+
+
+def _agreement(full: PolicyRuntime, x: torch.Tensor, a: np.ndarray, b: np.ndarray) -> str:
+    """"all equal", or how many states differ and the largest float64 score gap between the
+    two actions there, relative to the state's largest |score| (float32 round-off: ~1e-6)."""
+    diff = np.flatnonzero((a != b).any(1))
+    if len(diff) == 0:
+        return "all equal"
+    table = full.action_table.numpy().astype(a.dtype)
+    pos = {tuple(row): i for i, row in enumerate(table.tolist())}
+    s = full.scores(x[torch.from_numpy(diff)]).numpy()
+    ia = np.array([pos[tuple(r)] for r in a[diff].tolist()])
+    ib = np.array([pos[tuple(r)] for r in b[diff].tolist()])
+    rows = np.arange(len(diff))
+    gap = np.abs(s[rows, ia] - s[rows, ib]) / np.abs(s).max(1)
+    return f"{len(diff)} differ, score gap <= {gap.max():.1e}"
 
 
 def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> list[str]:

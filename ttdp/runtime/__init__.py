@@ -5,8 +5,8 @@
 whole action grid, with the action-side contraction precomputed on load (see
 :mod:`ttdp.runtime.runtime`; exact enumeration or TTGO is picked by the cost model of
 :mod:`ttdp.runtime.cost`, and on large action grids the one-state path may use the exact pruned
-search of :mod:`ttdp.runtime._prune`). A domain constraint the file declares needs the system's model:
-``ttdp.deploy.load_policy_file`` rebuilds and enforces it. ``export_onnx`` writes the same
+search of :mod:`ttdp.runtime._prune`). A domain constraint the file declares needs the system's
+model: ``ttdp.deploy.load_policy_file`` rebuilds and enforces it. ``export_onnx`` writes the same
 computation as an ONNX model (the unconstrained argmax).
 Sits above :mod:`ttdp.dp`; imports only :mod:`ttdp.tt`, :mod:`ttdp.optim` and :mod:`ttdp.dp`.
 """
