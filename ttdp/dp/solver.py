@@ -27,32 +27,26 @@ import dataclasses
 import time
 import warnings
 from collections.abc import Callable
-from typing import NamedTuple
 
 import torch
 
 from .._io import PathLike
-from ..optim import argmax, prepare, top_actions
 from ..tt.create import zeros
 from ..tt.cross import StopReason
-from ..tt.evaluate import eval_points
 from ..tt.ops import mean, norm
 from ..tt.round import round as tt_round
 from ..tt.tensor import TT
-from ..tt.warm import warm_cross
-from ._cache import RowCache, flat_index
+from ._context import Clock, Context, policy_rows_fn, reward_fn
 from .checkpoint import Checkpoint, check_compatible, load_checkpoint, save_checkpoint
 from .config import SolverConfig
 from .history import IterationRecord, SolveStop
-from .problem import Problem, ProblemError
+from .problem import Problem
 from .solution import Solution
 
 __all__ = ["solve", "Callback", "CrossAccuracyWarning"]
 
 Callback = Callable[[IterationRecord], "bool | None"]
 _SEED_HIGH = 2**31 - 1
-# Flat state indices must fit in int64 for the policy cache.
-_MAX_CACHE_STATES = 2**62
 # A cross whose validation error exceeds this multiple of its eps did not converge; the iterates
 # built on it are unreliable (measured: cart-pole at its rank caps drifts to a 100 % wrong V).
 _ACCURACY_FACTOR = 10.0
@@ -96,128 +90,14 @@ def _check_accuracy(
         )
 
 
-class _Context:
-    """Grids, device, dtype and the checked model calls of one run (TT order inside)."""
-
-    def __init__(self, problem: Problem, cfg: SolverConfig) -> None:
-        self.problem = problem
-        self.cfg = cfg
-        self.device = torch.device(cfg.device) if cfg.device is not None else torch.device("cpu")
-        self.dtype = cfg.dtype
-        self.grid_s = problem.tt_state_grid
-        self.grid_a = problem.tt_action_grid
-        self.grid_sa = problem.tt_joint_grid
-        self.n = problem.n_state
-        self.m = problem.n_action
-        self.scale = cfg.reward_scaling.factor(problem.dt)
-        self.gamma = problem.gamma
-        n_states = 1
-        for k in self.grid_s.shape:
-            n_states *= k
-        self.cacheable = cfg.cache_policy and n_states < _MAX_CACHE_STATES
-
-    def model(
-        self, s_tt: torch.Tensor, a_tt: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Backup terms ``(base (N,), next (N, n))`` in TT order: the Bellman target of
-        ``(s, a)`` is ``base + gamma * V(next)`` (see :meth:`Problem.backup_terms`)."""
-        p = self.problem
-        s, a = p.states_from_tt(s_tt), p.actions_from_tt(a_tt)
-        base, s1 = p.backup_terms(s, a, self.scale)
-        if base.dtype != s_tt.dtype or s1.dtype != s_tt.dtype:
-            raise ProblemError(
-                f"problem '{p.name}': step/reward must keep the input dtype {s_tt.dtype}, got "
-                f"{s1.dtype} / {base.dtype}"
-            )
-        return base, p.states_to_tt(s1)
-
-    def value_at(self, v: TT, s_tt: torch.Tensor) -> torch.Tensor:
-        return eval_points(v, s_tt, out_of_range="clamp", max_batch=self.cfg.max_batch)
-
-    def cross(self, fn, grid, *, part: str, seed: int, start: TT | None) -> _Fit:
-        """TT-Cross of ``fn`` on ``grid`` with the settings of ``part`` (``"value"`` or
-        ``"advantage"``), warm-started from ``start`` by the rules of :mod:`ttdp.tt.warm`."""
-        w = warm_cross(fn, grid, self.cfg.cross_config(part, seed), start, self.cfg.warm)
-        info = w.result.info
-        stop = info.stop_reason.value if info.stop_reason is not None else None
-        return _Fit(w.result.tt.with_grid(grid), w.evaluations, w.sweeps, float(info.error),
-                    info.warm == "unchanged", stop)
-
-
-class _Fit(NamedTuple):
-    """A cross result with the work it took (both attempts if it was retried)."""
-
-    tt: TT
-    evaluations: int
-    sweeps: int
-    error: float
-    unchanged: bool = False  # the start was within eps of f and came back as it was
-    stop: str | None = None  # the kept cross's StopReason value
-
-
-class _Clock:
-    """Per-phase counters of one iteration."""
-
-    def __init__(self) -> None:
-        self.seconds = {"policy": 0.0, "value": 0.0, "advantage": 0.0}
-        self.evals = {"policy": 0, "value": 0, "advantage": 0}
-
-
-def _reward_fn(ctx: _Context):
-    """``A^0``: the backup with ``V = 0`` (the scaled reward, plus exit values)."""
-
-    def fn(x: torch.Tensor) -> torch.Tensor:
-        base, _ = ctx.model(x[:, : ctx.n], x[:, ctx.n :])
-        return base
-
-    return fn
-
-
-def _policy_fn(ctx: _Context, a_prev: TT, v_prev: TT, seed: int, clock: _Clock):
-    """``states (N, n) TT order -> (N, m + 1 + n)``: action, backup base, next state."""
-    ttgo = dataclasses.replace(ctx.cfg.ttgo, seed=seed)
-    width = ctx.m + 1 + ctx.n
-    cache = RowCache(width, dtype=ctx.dtype, device=ctx.device) if ctx.cacheable else None
-    prepared = []  # TTGO tables of A^{k-1}, built on first use and shared by all value crosses
-    c = ctx.cfg.lookahead
-
-    def compute(s_tt: torch.Tensor) -> torch.Tensor:
-        t0 = time.perf_counter()
-        if not prepared:
-            prepared.append(prepare(a_prev, ctx.n, ttgo))
-        if c == 1:
-            acts = argmax(prepared[0], s_tt).actions.to(dtype=ctx.dtype, device=ctx.device)
-            clock.seconds["policy"] += time.perf_counter() - t0
-            clock.evals["policy"] += s_tt.shape[0]
-            base, s1 = ctx.model(s_tt, acts)
-            return torch.cat([acts, base.unsqueeze(1), s1], dim=1)
-        cand = top_actions(prepared[0], s_tt, c).actions.to(dtype=ctx.dtype, device=ctx.device)
-        n, cc = cand.shape[:2]
-        base, s1 = ctx.model(s_tt.repeat_interleave(cc, 0), cand.reshape(n * cc, ctx.m))
-        q = (base + ctx.gamma * ctx.value_at(v_prev, s1)).reshape(n, cc)
-        pick = q.argmax(dim=1) + torch.arange(n, device=q.device) * cc
-        clock.seconds["policy"] += time.perf_counter() - t0
-        clock.evals["policy"] += n * cc
-        return torch.cat([cand.reshape(n * cc, ctx.m)[pick], base[pick].unsqueeze(1), s1[pick]],
-                         dim=1)
-
-    def rows(s_tt: torch.Tensor) -> torch.Tensor:
-        if cache is None:
-            return compute(s_tt)
-        keys = flat_index(ctx.grid_s.nearest_indices(s_tt), ctx.grid_s.shape)
-        return cache.get_or_compute(keys, lambda mask: compute(s_tt[mask]))
-
-    return rows
-
-
 def _iteration(
-    ctx: _Context, v_prev: TT, a_prev: TT, k: int, rng: torch.Generator
+    ctx: Context, v_prev: TT, a_prev: TT, k: int, rng: torch.Generator
 ) -> tuple[TT, TT, IterationRecord]:
     cfg = ctx.cfg
     t_start = time.perf_counter()
     seeds = torch.randint(0, _SEED_HIGH, (cfg.n_v + 2,), generator=rng).tolist()
-    clock = _Clock()
-    policy_rows = _policy_fn(ctx, a_prev, v_prev, seeds[0], clock)
+    clock = Clock()
+    policy_rows = policy_rows_fn(ctx, a_prev, v_prev, seeds[0], clock)
 
     # Value updates under the fixed policy pi^k.
     t0 = time.perf_counter()
@@ -284,7 +164,7 @@ def _iteration(
     return v, a, rec
 
 
-def _check_initial(name: str, tt: TT | None, grid, ctx: _Context) -> TT | None:
+def _check_initial(name: str, tt: TT | None, grid, ctx: Context) -> TT | None:
     if tt is None:
         return None
     if not isinstance(tt, TT):
@@ -341,7 +221,7 @@ def solve(
         raise TypeError(f"argument 'config': expected a SolverConfig, got {type(cfg).__name__}")
     if callback is not None and not callable(callback):
         raise TypeError("argument 'callback': expected a callable or None")
-    ctx = _Context(problem, cfg)
+    ctx = Context(problem, cfg)
     rng = torch.Generator()
     if resume is not None:
         if initial_v is not None or initial_a is not None:
@@ -365,7 +245,7 @@ def solve(
         a = _check_initial("initial_a", initial_a, ctx.grid_sa, ctx)
         if a is None:
             seed0 = int(torch.randint(0, _SEED_HIGH, (1,), generator=rng))
-            a = ctx.cross(_reward_fn(ctx), ctx.grid_sa, part="advantage", seed=seed0,
+            a = ctx.cross(reward_fn(ctx), ctx.grid_sa, part="advantage", seed=seed0,
                           start=None).tt
         if checkpoint is not None:
             save_checkpoint(_ckpt(problem, cfg, k, v, a, history, rng, None), checkpoint)
