@@ -41,6 +41,17 @@ class MujocoConfig:
         pusher_kv: velocity-actuator gain [N s/m]; the tracking error under a load ``F`` is
             ``F / kv`` and the lag ``pusher_mass / kv``.
         pusher_height: height of the pusher's contact above the floor (low, to avoid tipping).
+        pusher_accel: the pusher's acceleration limit [m/s^2], or ``None`` for none: over a
+            control step the velocity command moves from the pusher's current velocity toward
+            the new one by at most ``pusher_accel * h`` per physics step ``h``, as a robot's
+            would. Without it the stiff servo changes velocity within one physics step, and
+            an abrupt change at the contact (a reversal of ``v_t``, a jump of ``v_n``) kicks
+            the block to 0.5-0.9 m/s, airborne for several steps (the kick scales with the
+            velocity change per physics step; the contact's stiffness and damping, the friction
+            cone and ``impratio`` do not matter). At 20 m/s^2 a full reversal of ``v_t``
+            (0.2 m/s) takes 10 ms, and a constant push is unaffected. (A force limit on the
+            actuators does not work: ``implicitfast`` integrates the servo's damping without
+            the clamp, and a limited pusher overshoots its command.)
         max_timestep: upper bound of the physics step; the step is ``dt / ceil(dt / max)`` so a
             control step is a whole number of substeps.
         timeconst: ``solref`` time constant of every contact (``>= 2`` physics steps).
@@ -61,6 +72,7 @@ class MujocoConfig:
     pusher_mass: float = 0.1
     pusher_kv: float = 2000.0
     pusher_height: float = 0.012
+    pusher_accel: float | None = 20.0
     max_timestep: float = 0.002
     timeconst: float = 0.004
     dampratio: float = 1.0
@@ -79,6 +91,8 @@ class MujocoConfig:
             "weight_height",
         ):  # fmt: skip
             check_positive(name, getattr(self, name))
+        if self.pusher_accel is not None:
+            check_positive("pusher_accel", self.pusher_accel)
         check_positive("switch_clearance", self.switch_clearance, allow_zero=True)
         check_int("noslip_iterations", self.noslip_iterations, minimum=0)
         if len(tuple(self.solimp)) != 3:

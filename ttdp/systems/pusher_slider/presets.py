@@ -114,6 +114,16 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
 }
 
 
+# Robust training, its cheap form: the quasi-static model with the limit-surface length and
+# pusher friction that fit MuJoCo's open-loop pushes best (docs/mujoco_validation.md); the
+# grids, discount and solver are those of `quick`.
+MUJOCO_FIT = replace(PAPER, c_override=0.0444, mu_p=0.258)
+TRAIN_PRESETS["quick_mujoco_fit"] = replace(
+    TRAIN_PRESETS["quick"], name="quick_mujoco_fit", params=MUJOCO_FIT,
+    description="quick, trained on the model parameters fitted to MuJoCo (c 44.4 mm, mu_p 0.258)",
+)
+
+
 def get_train_preset(name: str) -> PusherTrainPreset:
     """Training preset by name: ``"tiny"``, ``"quick"`` or ``"paper"``."""
     try:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from functools import partial
 
 import torch
@@ -13,10 +14,18 @@ from .grids import PusherSliderGrids
 from .params import PAPER, PusherSliderParams
 from .reward import reward
 
-__all__ = ["DISCOUNT", "make_problem", "exits", "grid_params"]
+__all__ = ["DISCOUNT", "DOMAIN_MARGIN", "make_problem", "exits", "clear_of_edge", "grid_params"]
 
 DISCOUNT = 0.99
 """Per-step discount of the authors' code (spec section 6)."""
+
+DOMAIN_MARGIN = 0.02
+"""Width [m] of the band inside the block-domain edge that the policy's domain constraint
+keeps clear of (:func:`clear_of_edge`). The constraint holds in the model that trained the
+policy; a policy that rides the edge of the domain leaves it in any other simulator. Measured
+in MuJoCo (1,000 full-domain starts of the ``quick`` policy, ``benchmarks/RESULTS.md``): 28
+exits without a band, 3 with 2 cm (3 with 1 cm; 2 of them start within 2 mm of the edge);
+in the model it changes none of the 1,000 results of either set."""
 
 def _step(states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return step(states, actions, params, validate=False)
@@ -52,12 +61,65 @@ def exits(states: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return (sx < x0) | (sx > x1) | (sy < y0) | (sy > y1)
 
 
+def clear_of_edge(states: torch.Tensor, next_states: torch.Tensor, params: PusherSliderParams,
+                  margin: float) -> torch.Tensor:
+    """``(N,)`` bool: a step keeps the block clear of the domain edge.
+
+    True when the next block centre is inside the block domain of ``params`` shrunk by
+    ``margin`` on every side, or, for a step that starts in that band, inside the domain and on
+    neither axis deeper in the band than before (so a block that starts in the band may stay
+    or leave it inward, and a pusher moving away from the block is always allowed). With
+    ``margin = 0`` this is ``~exits(next_states)``.
+
+    Args:
+        states: ``(N, 6)`` float ``[m, m, rad, m, m, face]``, the current states.
+        next_states: ``(N, 6)`` their successors (not projected).
+        params: model parameters (the domain bounds).
+        margin: band width [m], ``>= 0``.
+    """
+    lo = states.new_tensor([params.s_x_bounds[0], params.s_y_bounds[0]]) + margin
+    hi = states.new_tensor([params.s_x_bounds[1], params.s_y_bounds[1]]) - margin
+
+    def depth(x: torch.Tensor) -> torch.Tensor:
+        return torch.maximum(lo - x[:, :2], x[:, :2] - hi).clamp_min(0.0)
+
+    d0, d1 = depth(states), depth(next_states)
+    inner = (d1 == 0).all(dim=1)
+    return ~exits(next_states, params) & (inner | (d1 <= d0).all(dim=1))
+
+
+@dataclass(frozen=True)
+class _PusherProblem(Problem):
+    """The pushing :class:`~ttdp.dp.Problem` whose admissible actions also keep the block
+    :data:`DOMAIN_MARGIN` clear of the domain edge (:func:`clear_of_edge`); ``exits`` (the
+    failure test of an evaluation) is the plain domain. The band changes no value function, so
+    it is not part of the fingerprint."""
+
+    margin: float = 0.0
+
+    def admissible(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` bool: :func:`clear_of_edge` of the model step (natural order, ``(N, 6)`` and
+        ``(N, 3)`` float)."""
+        nxt = self.checked_step(states, actions)
+        return clear_of_edge(states, nxt, self.params, self.margin)
+
+    def with_order(self, state_order: Sequence[int] | None = None,
+                   action_order: Sequence[int] | None = None) -> Problem:
+        """The same problem (band included) with another TT variable order."""
+        return replace(
+            self, validate=False,
+            state_order=tuple(state_order) if state_order is not None else self.state_order,
+            action_order=tuple(action_order) if action_order is not None else self.action_order,
+        )
+
+
 def make_problem(
     grids: PusherSliderGrids,
     params: PusherSliderParams = PAPER,
     *,
     gamma: float = DISCOUNT,
     state_order: tuple[int, ...] | None = None,
+    margin: float = DOMAIN_MARGIN,
 ) -> Problem:
     """The pushing task as a :class:`~ttdp.dp.Problem`.
 
@@ -67,12 +129,15 @@ def make_problem(
         params: model parameters (dynamics, domain, reward configuration).
         gamma: per-step discount.
         state_order: TT order of the state axes (natural order by default).
+        margin: width [m] of the band inside the domain edge that admissible actions keep
+            clear of (:func:`clear_of_edge`; 0: only the domain itself).
 
     Returns:
         A validated :class:`~ttdp.dp.Problem` named ``"pusher_slider"``; value lookups are
         preceded by the spec's projection (clamp the block into the extent of the grid, wrap
         the angle). Its ``exits`` marks steps that leave the block domain of ``params``; the
-        policy never takes them (:meth:`~ttdp.dp.Problem.admissible`). A grid with a
+        policy never takes them, nor steps into the ``margin`` band
+        (:meth:`~ttdp.dp.Problem.admissible`). A grid with a
         ``block_margin`` lets the DP see past the domain edge instead of a clamped wall.
     """
     if not isinstance(grids, PusherSliderGrids):
@@ -80,7 +145,12 @@ def make_problem(
     if not isinstance(params, PusherSliderParams):
         got = type(params).__name__
         raise TypeError(f"argument 'params': expected PusherSliderParams, got {got}")
-    return Problem(
+    ok = isinstance(margin, (int, float)) and not isinstance(margin, bool)
+    half = min(params.s_x_bounds[1] - params.s_x_bounds[0],
+               params.s_y_bounds[1] - params.s_y_bounds[0]) / 2
+    if not (ok and 0.0 <= margin < half):
+        raise ValueError(f"argument 'margin': expected a number in [0, {half:g}) m, got {margin!r}")
+    return _PusherProblem(
         name="pusher_slider",
         state_grid=grids.state,
         action_grid=grids.action,
@@ -92,4 +162,5 @@ def make_problem(
         params=params,
         state_order=state_order,
         exits=partial(exits, params=params),
+        margin=float(margin),
     )
