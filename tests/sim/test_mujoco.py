@@ -58,10 +58,30 @@ def test_centre_push_translates_along_the_face_normal(face, direction):
     x0 = _x([0.0, 0.0, 0.0, PAPER.x_touch, 0.0, float(face)])
     xs = _push(x0, _x([0.05, 0.0, float(face)]), 20)
     d = xs[-1, 0, :2] - x0[0, :2]
-    travel = 0.05 * 20 * PAPER.dt
-    assert float(d @ torch.tensor(direction, dtype=F64)) == pytest.approx(travel, abs=1e-3)
+    # the velocity servo runs F / kv slow under the block's sliding friction F = mu_g m g
+    cfg = MujocoConfig()
+    lag = PAPER.mu_g * cfg.block_mass * 9.81 / cfg.pusher_kv
+    travel = (0.05 - lag) * 20 * PAPER.dt
+    assert float(d @ torch.tensor(direction, dtype=F64)) == pytest.approx(travel, abs=3e-4)
     assert abs(float(xs[-1, 0, 2])) < 2e-3  # no rotation
     assert abs(float(d[0] * direction[1] - d[1] * direction[0])) < 5e-4
+
+
+@pytest.mark.parametrize("p_y", [0.0, 0.02])
+def test_reversing_v_t_does_not_kick_the_block(p_y):
+    # a steady push, then v_t reversed every step (the policy's bang-bang commands): the block
+    # never moves much faster than the pusher (0.14 m/s at most); a stiff servo kicks it
+    x0 = _x([0.0, 0.0, 0.0, PAPER.x_touch, p_y, 0.0])
+    u = torch.zeros(24, 1, 3, dtype=F64)
+    u[:, 0, 0] = 0.1
+    u[12:, 0, 1] = torch.tensor([0.1, -0.1] * 6, dtype=F64)
+
+    def top_speed(cfg):
+        xs = open_loop(x0, u, PAPER, cfg)
+        return float((xs[1:, 0, :2] - xs[:-1, 0, :2]).norm(dim=1).max()) / PAPER.dt
+
+    assert top_speed(MujocoConfig()) < 0.25
+    assert top_speed(MujocoConfig(pusher_kv=2000.0)) > 0.4
 
 
 def test_off_centre_push_turns_like_the_model_and_mirrors():

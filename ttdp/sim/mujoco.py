@@ -205,24 +205,10 @@ class MujocoSimulator:
     def _out(a: np.ndarray, like: torch.Tensor) -> torch.Tensor:
         return torch.from_numpy(a).to(device=like.device, dtype=like.dtype)
 
-    def _ramp(self, v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
-        """``(M, k, 2)`` world velocity commands of the ``k`` physics steps: from the pusher's
-        velocity ``v0 (M, 2)`` toward the command ``v1 (M, 2)`` [m/s], changing by at most
-        ``pusher_accel * h`` per physics step (``MujocoConfig.pusher_accel``)."""
-        k, acc = self.substeps, self.config.pusher_accel
-        if acc is None:
-            return np.repeat(v1[:, None, :], k, axis=1)
-        dv = v1 - v0
-        size = np.linalg.norm(dv, axis=1, keepdims=True)
-        reach = acc * self.timestep * np.arange(1, k + 1)  # (k,) largest change so far
-        frac = np.minimum(1.0, reach[None, :] / np.maximum(size, 1e-300))  # (M, k)
-        return v0[:, None, :] + frac[..., None] * dv[:, None, :]
-
-    def _free_steps(self, phys: np.ndarray, px0: np.ndarray, travel: np.ndarray) -> np.ndarray:
+    def _free_steps(self, phys: np.ndarray, px0: np.ndarray, v_n: np.ndarray) -> np.ndarray:
         """Episodes whose step needs no physics: the block is at rest and the pusher's whole
         path lies in the half-plane ``x_F <= x_touch - margin`` of its face, which the block
-        does not reach. ``travel (M, k)``: the pusher's face-normal displacement after each
-        physics step; the path is straight within a physics step, so its end points decide."""
+        does not reach (start and end of the straight path are there, and it is convex)."""
         if not self.config.skip_free_steps:
             return np.zeros(phys.shape[0], dtype=bool)
         lim = self.params.x_touch - _FREE_MARGIN
@@ -230,7 +216,7 @@ class MujocoSimulator:
         rest = (np.abs(vb[:, :3]).max(axis=1) <= _REST_LIN) & (
             np.abs(vb[:, 3:]).max(axis=1) <= _REST_ANG
         )
-        return rest & (px0 <= lim) & (px0 + travel.max(axis=1) <= lim)
+        return rest & (px0 <= lim) & (px0 + self.params.dt * v_n <= lim)
 
     def step(
         self, index: torch.Tensor, states: torch.Tensor, actions: torch.Tensor
@@ -259,23 +245,20 @@ class MujocoSimulator:
         _, _, th = self._pose(phys)
         ang = th + np.arctan2(_SIN_B[face], _COS_B[face])
         vx, vy = _rot(np.cos(ang), np.sin(ang), u[:, 0], u[:, 1])
-        ctrl = self._ramp(phys[:, self._vp : self._vp + 2], np.stack([vx, vy], axis=1))
-        # the pusher's face-normal travel after each physics step (the frame is that of a
-        # block at rest, which is all the free-step test needs)
-        vn = _rot(np.cos(ang), -np.sin(ang), ctrl[..., 0].T, ctrl[..., 1].T)[0].T
-        skip = self._free_steps(phys, px0, self.timestep * np.cumsum(vn, axis=1))
+        ctrl = np.stack([vx, vy], axis=1)
+        skip = self._free_steps(phys, px0, u[:, 0])
         if skip.any():  # clear of the block, which is at rest: the pusher just moves
             sub = phys[skip]
             sub[:, 0] += p.dt
-            sub[:, self._qp : self._qp + 2] += self.timestep * ctrl[skip].sum(axis=1)
-            sub[:, self._vp : self._vp + 2] = ctrl[skip, -1]
+            sub[:, self._qp : self._qp + 2] += p.dt * ctrl[skip]
+            sub[:, self._vp : self._vp + 2] = ctrl[skip]
             sub[:, self._vb : self._vb + 6] = 0.0  # below the rest thresholds: at rest
             phys[skip] = sub
         run = ~skip
         if run.any():
             out, _ = self._mj.rollout.rollout(
                 self.model, self._data, np.ascontiguousarray(phys[run]),
-                np.ascontiguousarray(ctrl[run]),
+                np.repeat(ctrl[run][:, None, :], self.substeps, axis=1),
             )  # fmt: skip
             phys[run] = out[:, -1, :]
         self.steps_simulated += int(run.sum())

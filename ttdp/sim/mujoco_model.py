@@ -39,19 +39,17 @@ class MujocoConfig:
         block_mass: mass of the block (the quasi-static model does not depend on it).
         pusher_mass: mass of the pusher body.
         pusher_kv: velocity-actuator gain [N s/m]; the tracking error under a load ``F`` is
-            ``F / kv`` and the lag ``pusher_mass / kv``.
+            ``F / kv`` and the lag ``pusher_mass / kv``. ``implicitfast`` integrates the servo's
+            damping implicitly, which gives the pusher an effective mass of
+            ``pusher_mass + kv h`` in the contact solve; a stiff servo thereby turns an abrupt
+            command change at the contact (a reversal of ``v_t``: a sudden slip) into a normal
+            impulse that kicks the block far ahead of the pusher. At 2000 N s/m (4 kg
+            effective) a closed-loop episode of the ``quick`` policy kicked the block past
+            0.2 m/s (the pusher's top speed is 0.14 m/s) in 178 of 200 episodes, up to
+            1.25 m/s and out of the domain; at 500 (1.1 kg) in 5, up to 0.24 m/s; at 200 in
+            none (``docs/mujoco.md``). 500 keeps the speed error under the nominal friction load
+            (1 N) at 2 mm/s.
         pusher_height: height of the pusher's contact above the floor (low, to avoid tipping).
-        pusher_accel: the pusher's acceleration limit [m/s^2], or ``None`` for none: over a
-            control step the velocity command moves from the pusher's current velocity toward
-            the new one by at most ``pusher_accel * h`` per physics step ``h``, as a robot's
-            would. Without it the stiff servo changes velocity within one physics step, and
-            an abrupt change at the contact (a reversal of ``v_t``, a jump of ``v_n``) kicks
-            the block to 0.5-0.9 m/s, airborne for several steps (the kick scales with the
-            velocity change per physics step; the contact's stiffness and damping, the friction
-            cone and ``impratio`` do not matter). At 20 m/s^2 a full reversal of ``v_t``
-            (0.2 m/s) takes 10 ms, and a constant push is unaffected. (A force limit on the
-            actuators does not work: ``implicitfast`` integrates the servo's damping without
-            the clamp, and a limited pusher overshoots its command.)
         max_timestep: upper bound of the physics step; the step is ``dt / ceil(dt / max)`` so a
             control step is a whole number of substeps.
         timeconst: ``solref`` time constant of every contact (``>= 2`` physics steps).
@@ -70,9 +68,8 @@ class MujocoConfig:
     block_height: float = 0.045
     block_mass: float = 0.3
     pusher_mass: float = 0.1
-    pusher_kv: float = 2000.0
+    pusher_kv: float = 500.0
     pusher_height: float = 0.012
-    pusher_accel: float | None = 20.0
     max_timestep: float = 0.002
     timeconst: float = 0.004
     dampratio: float = 1.0
@@ -91,8 +88,6 @@ class MujocoConfig:
             "weight_height",
         ):  # fmt: skip
             check_positive(name, getattr(self, name))
-        if self.pusher_accel is not None:
-            check_positive("pusher_accel", self.pusher_accel)
         check_positive("switch_clearance", self.switch_clearance, allow_zero=True)
         check_int("noslip_iterations", self.noslip_iterations, minimum=0)
         if len(tuple(self.solimp)) != 3:
