@@ -2,8 +2,11 @@
 
 For each initial-state set and scenario (nominal, the off-centre weight of spec 7b, the mid-run
 disturbance of spec 7c) the same seeded starts run in both simulators with the same protocol
-(50 s episodes, termination on leaving the domain, primary and strict success). Results go to
-a JSON file, rewritten after every row so that a long run can be read while it goes::
+(50 s episodes, termination on leaving the domain, primary and strict success). Both simulate
+the nominal task (``PAPER``: the world is the same for every preset; a preset trained on other
+model parameters, such as ``quick_mujoco_fit``, is evaluated in it, not in its own training
+model). Results go to a JSON file, rewritten after every row so that a long run can be read
+while it goes::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/eval_mujoco.py RUN_DIR --episodes 1000 \\
         --out benchmarks/eval_mujoco.json [--rows full:nominal,central:nominal,...]
@@ -31,7 +34,7 @@ from _results import write_section  # noqa: E402
 from ttdp._io import atomic_write_text  # noqa: E402
 from ttdp.runs import load_policy  # noqa: E402
 from ttdp.sim import PAPER_DISTURBANCE  # noqa: E402
-from ttdp.systems.pusher_slider import evaluate_policy, with_load  # noqa: E402
+from ttdp.systems.pusher_slider import PAPER, evaluate_policy, with_load  # noqa: E402
 
 ROWS = "full:nominal,central:nominal,full:weight,central:weight,full:disturb,central:disturb"
 
@@ -68,7 +71,7 @@ def main(argv=None) -> int:
            "rows": []}  # fmt: skip
     for row in args.rows.split(","):
         which, scen = row.split(":")
-        params = with_load(run.preset.params) if scen == "weight" else run.preset.params
+        params = with_load(PAPER) if scen == "weight" else PAPER
         dist = PAPER_DISTURBANCE if scen == "disturb" else None
         for sim in args.sims.split(","):
             t0 = time.perf_counter()
@@ -102,18 +105,19 @@ def render(results: list[dict], note: str = "") -> str:
         "Closed-loop success of one policy in the quasi-static model (`model`) and in MuJoCo "
         "(`ttdp.sim.mujoco`), same seeded starts and protocol (50 s, termination on leaving "
         "the domain). `weight`: 3x the block mass at d = (2, 0) cm (spec 7b), in both "
-        "simulators; `disturb`: the mid-run push of spec 7c. Policy: a run of preset "
-        f"`{rows[0].get('preset', '?')}`{note}. Commands: "
+        "simulators; `disturb`: the mid-run push of spec 7c. Policy: a run of the preset in the "
+        f"first column{note}. Commands: "
         "`ttdp --threads 1 evaluate RUN --episodes 1000 --set SET --sim mujoco --json` and "
         "`benchmarks/eval_mujoco.py RUN --episodes N`.",
         "",
-        "| set | scenario | simulator | episodes | primary success | strict success | left "
-        "domain | median position error (cm) | median angle error (rad) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| policy | set | scenario | simulator | episodes | primary success | strict success | "
+        "left domain | median position error (cm) | median angle error (rad) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for x in rows:
         out.append(
-            f"| {x['set']} | {x['scenario']} | {x['sim']} | {x['episodes']} | "
+            f"| {x.get('preset', '?')} | {x['set']} | {x['scenario']} | {x['sim']} | "
+            f"{x['episodes']} | "
             f"{100 * x['success_rate']:.1f} % | {100 * x['strict_success_rate']:.1f} % | "
             f"{100 * x['left_domain_rate']:.1f} % | {100 * x['position_error_median']:.2f} | "
             f"{x['theta_error_median']:.3f} | {x['seconds']:.0f} |"

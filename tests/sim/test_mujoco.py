@@ -39,7 +39,7 @@ def test_model_has_whole_substeps_and_explicit_pairs():
     k, h = substeps(PAPER, MujocoConfig())
     assert k * h == pytest.approx(PAPER.dt) and h <= 0.002
     m = mujoco.MjModel.from_xml_string(build_mjcf(PAPER, MujocoConfig(support_grid=3), 2))
-    assert m.npair == 2 * (9 + 1) and m.nu == 4
+    assert m.npair == 2 * (9 + 1) and m.nu == 2 * 4  # velocity and integral servo per axis
     with pytest.raises(ValueError, match="timeconst"):
         substeps(PAPER, MujocoConfig(timeconst=0.001))
 
@@ -58,10 +58,10 @@ def test_centre_push_translates_along_the_face_normal(face, direction):
     x0 = _x([0.0, 0.0, 0.0, PAPER.x_touch, 0.0, float(face)])
     xs = _push(x0, _x([0.05, 0.0, float(face)]), 20)
     d = xs[-1, 0, :2] - x0[0, :2]
-    # the velocity servo runs F / kv slow under the block's sliding friction F = mu_g m g
+    # the servo lags by F / kp behind its integrated command under the block's sliding
+    # friction F = mu_g m g (its integral part leaves no speed error)
     cfg = MujocoConfig()
-    lag = PAPER.mu_g * cfg.block_mass * 9.81 / cfg.pusher_kv
-    travel = (0.05 - lag) * 20 * PAPER.dt
+    travel = 0.05 * 20 * PAPER.dt - PAPER.mu_g * cfg.block_mass * 9.81 / cfg.pusher_kp
     assert float(d @ torch.tensor(direction, dtype=F64)) == pytest.approx(travel, abs=3e-4)
     assert abs(float(xs[-1, 0, 2])) < 2e-3  # no rotation
     assert abs(float(d[0] * direction[1] - d[1] * direction[0])) < 5e-4
@@ -184,8 +184,9 @@ def test_free_steps_without_physics_match_the_physics():
     u = torch.tensor(seq, dtype=F64)[:, None]
     full = MujocoConfig(skip_free_steps=False)
     a, b = open_loop(x0, u, PAPER), open_loop(x0, u, PAPER, full)
-    # the pusher's velocity lag (mass / kv) is all that differs: micrometres
-    assert torch.allclose(a, b, atol=1e-5)
+    # the servo's lag (mass / kv, and the position lag F / kp it had while pushing, which a
+    # free step drops) is all that differs: hundredths of a millimetre
+    assert torch.allclose(a, b, atol=1e-4)
     sim = MujocoSimulator(PAPER)
     sim.reset(x0)
     for k in range(u.shape[0]):
@@ -206,9 +207,11 @@ def test_mujoco_step_is_a_picklable_transition_and_builds_a_problem():
     f = pickle.loads(pickle.dumps(MujocoStep(PAPER)))
     nxt = f(x, u)
     assert torch.equal(nxt, open_loop(x, u[None], PAPER)[1])
-    # from rest, the first step overshoots v dt a little (the block is launched by the soft
-    # contact, then slides ahead of the pusher): see docs/mujoco.md
-    assert 0.9 < float(nxt[0, 0]) / (0.05 * PAPER.dt) < 1.4
+    # from rest the block follows the pusher without a launch: v dt less the servo's position
+    # lag F / kp under the sliding friction F = mu_g m g (see docs/mujoco.md)
+    cfg = MujocoConfig()
+    lag = PAPER.mu_g * cfg.block_mass * 9.81 / cfg.pusher_kp
+    assert float(nxt[0, 0]) == pytest.approx(0.05 * PAPER.dt - lag, abs=5e-5)
     assert torch.equal(DistributedStep(f, chunk_size=1)(x, u), nxt)
     preset = get_train_preset("tiny")
     problem, step = make_mujoco_problem(preset.grids, preset.params)

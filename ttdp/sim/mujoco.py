@@ -100,6 +100,9 @@ class MujocoSimulator:
         self._qp = 1 + int(self.model.joint("pusher0_x").qposadr[0])
         self._vb = 1 + nq + int(jb.dofadr[0])
         self._vp = 1 + nq + int(self.model.joint("pusher0_x").dofadr[0])
+        # the integral actuators' activations (position targets) follow time, qpos and qvel
+        self._ap = (1 + nq + self.model.nv + int(self.model.actuator("pusher0_ix").actadr[0])
+                    if config.pusher_kp is not None else None)
         self._rest_z, self._rest_tilt = self._settle()
         self.physics = np.zeros((0, self.nstate))
         self._face = np.zeros(0, dtype=np.int64)
@@ -112,6 +115,8 @@ class MujocoSimulator:
         mj, m, d = self._mj, self.model, self._data
         mj.mj_resetData(m, d)
         d.qpos[self._qp - 1] = -0.5
+        if self._ap is not None:
+            d.act[self._ap - 1 - m.nq - m.nv] = -0.5
         for _ in range(int(round(0.3 / self.timestep))):
             mj.mj_step(m, d)
         q = d.qpos[self._qb - 1 + 3 : self._qb - 1 + 7].copy()
@@ -151,6 +156,13 @@ class MujocoSimulator:
         phys[:, self._qp] = sx + wx
         phys[:, self._qp + 1] = sy + wy
         phys[:, self._vp : self._vp + 2] = 0.0
+        self._hold(phys)
+
+    def _hold(self, phys: np.ndarray) -> None:
+        """Integral servo targets at the pusher's position (no lag): after it is moved
+        without physics."""
+        if self._ap is not None:
+            phys[:, self._ap : self._ap + 2] = phys[:, self._qp : self._qp + 2]
 
     # ----- read-out ---------------------------------------------------------------------------
     def _pose(self, phys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,6 +217,11 @@ class MujocoSimulator:
     def _out(a: np.ndarray, like: torch.Tensor) -> torch.Tensor:
         return torch.from_numpy(a).to(device=like.device, dtype=like.dtype)
 
+    def _ctrl(self, v: np.ndarray) -> np.ndarray:
+        """``(M, nu)`` actuator inputs of world velocity commands ``v (M, 2)`` [m/s]: the
+        velocity and the integral actuator of an axis take the same command."""
+        return v if self._ap is None else np.concatenate([v, v], axis=1)
+
     def _free_steps(self, phys: np.ndarray, px0: np.ndarray, v_n: np.ndarray) -> np.ndarray:
         """Episodes whose step needs no physics: the block is at rest and the pusher's whole
         path lies in the half-plane ``x_F <= x_touch - margin`` of its face, which the block
@@ -253,12 +270,13 @@ class MujocoSimulator:
             sub[:, self._qp : self._qp + 2] += p.dt * ctrl[skip]
             sub[:, self._vp : self._vp + 2] = ctrl[skip]
             sub[:, self._vb : self._vb + 6] = 0.0  # below the rest thresholds: at rest
+            self._hold(sub)
             phys[skip] = sub
         run = ~skip
         if run.any():
             out, _ = self._mj.rollout.rollout(
                 self.model, self._data, np.ascontiguousarray(phys[run]),
-                np.repeat(ctrl[run][:, None, :], self.substeps, axis=1),
+                np.repeat(self._ctrl(ctrl[run])[:, None, :], self.substeps, axis=1),
             )  # fmt: skip
             phys[run] = out[:, -1, :]
         self.steps_simulated += int(run.sum())

@@ -38,17 +38,20 @@ class MujocoConfig:
         block_height: height of the block (box geom).
         block_mass: mass of the block (the quasi-static model does not depend on it).
         pusher_mass: mass of the pusher body.
-        pusher_kv: velocity-actuator gain [N s/m]; the tracking error under a load ``F`` is
-            ``F / kv`` and the lag ``pusher_mass / kv``. ``implicitfast`` integrates the servo's
-            damping implicitly, which gives the pusher an effective mass of
-            ``pusher_mass + kv h`` in the contact solve; a stiff servo thereby turns an abrupt
-            command change at the contact (a reversal of ``v_t``: a sudden slip) into a normal
-            impulse that kicks the block far ahead of the pusher. At 2000 N s/m (4 kg
-            effective) a closed-loop episode of the ``quick`` policy kicked the block past
-            0.2 m/s (the pusher's top speed is 0.14 m/s) in 178 of 200 episodes, up to
-            1.25 m/s and out of the domain; at 500 (1.1 kg) in 5, up to 0.24 m/s; at 200 in
-            none (``docs/mujoco.md``). 500 keeps the speed error under the nominal friction load
-            (1 N) at 2 mm/s.
+        pusher_kv: velocity-actuator (damping) gain [N s/m]; its lag is ``pusher_mass / kv``.
+            ``implicitfast`` integrates the servo's damping implicitly, which gives the pusher
+            an effective mass of ``pusher_mass + kv h`` in the contact solve, so a stiff
+            velocity servo turns an abrupt command change at the contact (a reversal of
+            ``v_t``: a sudden slip) into a normal impulse that kicks the block far ahead of the
+            pusher. With 2000 N s/m alone (4 kg effective) closed-loop episodes of the
+            ``quick`` policy kicked the block past 0.2 m/s (the pusher's top speed is 0.14 m/s)
+            in 178 of 200 episodes, up to 1.25 m/s and out of the domain; at 200 N s/m in none
+            (``docs/mujoco.md``).
+        pusher_kp: gain [N/m] of the integral part of the servo (``None``: none): an
+            ``intvelocity`` actuator per axis pulls the pusher toward the integral of its
+            velocity command, so the soft ``kv`` does not leave a speed error under load
+            (``F / kv``: 5 mm/s at the nominal 1 N, 20 mm/s with the weighted block) but a
+            constant position lag ``F / kp`` (0.2 mm, 0.8 mm).
         pusher_height: height of the pusher's contact above the floor (low, to avoid tipping).
         max_timestep: upper bound of the physics step; the step is ``dt / ceil(dt / max)`` so a
             control step is a whole number of substeps.
@@ -68,7 +71,8 @@ class MujocoConfig:
     block_height: float = 0.045
     block_mass: float = 0.3
     pusher_mass: float = 0.1
-    pusher_kv: float = 500.0
+    pusher_kv: float = 200.0
+    pusher_kp: float | None = 5000.0
     pusher_height: float = 0.012
     max_timestep: float = 0.002
     timeconst: float = 0.004
@@ -88,6 +92,8 @@ class MujocoConfig:
             "weight_height",
         ):  # fmt: skip
             check_positive(name, getattr(self, name))
+        if self.pusher_kp is not None:
+            check_positive("pusher_kp", self.pusher_kp)
         check_positive("switch_clearance", self.switch_clearance, allow_zero=True)
         check_int("noslip_iterations", self.noslip_iterations, minimum=0)
         if len(tuple(self.solimp)) != 3:
@@ -144,8 +150,11 @@ def build_mjcf(
     """MJCF text of ``n_blocks`` independent block + pusher pairs on one floor.
 
     Names: block body ``block{i}`` (free joint ``block{i}_free``), pusher joints
-    ``pusher{i}_x`` / ``pusher{i}_y`` with actuators ``pusher{i}_vx`` / ``pusher{i}_vy``
-    (actuator ``2 i`` drives x, ``2 i + 1`` drives y). The weighted block of ``params``
+    ``pusher{i}_x`` / ``pusher{i}_y`` with velocity actuators ``pusher{i}_vx`` / ``pusher{i}_vy``
+    and, with ``config.pusher_kp``, integral actuators ``pusher{i}_ix`` / ``pusher{i}_iy``
+    (actuators ``k i .. k i + k - 1`` in that order, ``k`` = 2 or 4; all take the same world
+    velocity command per axis, and an integral actuator's activation is its position target).
+    The weighted block of ``params``
     (``params.weighted``) carries a box of ``load_mass_ratio * block_mass`` at
     ``load_offset`` on its top face.
 
@@ -167,6 +176,7 @@ def build_mjcf(
     ctrl = 10.0 * max(abs(v) for v in (*params.v_n_bounds, *params.v_t_bounds))
     pts = support_points(a, c.support_grid)
     ps_h = c.pusher_height - z0  # pusher centre height relative to the block's rest height
+    reach = 1.0 + max(abs(v) for v in (*params.s_x_bounds, *params.s_y_bounds))  # pusher range
     bodies, pairs, acts = [], [], []
     for i in range(n_blocks):
         geoms = [
@@ -212,6 +222,13 @@ def build_mjcf(
                 f'<velocity name="pusher{i}_v{ax}" joint="pusher{i}_{ax}" kv="{_f(c.pusher_kv)}" '
                 f'ctrlrange="{_v(-ctrl, ctrl)}"/>'
             )
+        if c.pusher_kp is not None:
+            for ax in ("x", "y"):
+                acts.append(
+                    f'<intvelocity name="pusher{i}_i{ax}" joint="pusher{i}_{ax}" '
+                    f'kp="{_f(c.pusher_kp)}" ctrlrange="{_v(-ctrl, ctrl)}" '
+                    f'actrange="{_v(-reach, reach)}"/>'
+                )
     (x0, x1), (y0, y1) = params.s_x_bounds, params.s_y_bounds
     half = 0.5 * max(x1 - x0, y1 - y0) + 0.3
     return (
