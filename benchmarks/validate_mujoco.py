@@ -231,7 +231,9 @@ def render(res: dict) -> str:
         f"step not above {1e3 * cfg['max_timestep']:.0f} ms), integrator `implicitfast`.",
         f"- The pusher is a 5 mm-radius cylinder at {1e3 * cfg['pusher_height']:.0f} mm height "
         f"on two slide joints, driven by velocity actuators (kv = {cfg['pusher_kv']:.0f} N s/m, "
-        f"mass {cfg['pusher_mass']} kg); the commanded world velocity is "
+        f"mass {cfg['pusher_mass']} kg) with integral action (an `intvelocity` actuator per "
+        f"axis, kp = {cfg['pusher_kp']:.0f} N/m: no speed error under load, a position lag of "
+        "F / kp); the commanded world velocity is "
         "R(theta + beta_k) (v_n, v_t), held over the control step. A face switch moves it to "
         f"the new face with the same face-frame coordinates, {1e3 * cfg['switch_clearance']} mm "
         "off the face.",

@@ -117,10 +117,10 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
 # Robust training, its cheap form: the quasi-static model with the limit-surface length and
 # pusher friction that fit MuJoCo's open-loop pushes best (docs/mujoco_validation.md); the
 # grids, discount and solver are those of `quick`.
-MUJOCO_FIT = replace(PAPER, c_override=0.0444, mu_p=0.258)
+MUJOCO_FIT = replace(PAPER, c_override=0.0446, mu_p=0.256)
 TRAIN_PRESETS["quick_mujoco_fit"] = replace(
     TRAIN_PRESETS["quick"], name="quick_mujoco_fit", params=MUJOCO_FIT,
-    description="quick, trained on the model parameters fitted to MuJoCo (c 44.4 mm, mu_p 0.258)",
+    description="quick, trained on the model parameters fitted to MuJoCo (c 44.6 mm, mu_p 0.256)",
 )
 
 
