@@ -13,6 +13,12 @@ while it goes::
     .venv/bin/python benchmarks/eval_mujoco.py --render benchmarks/eval_mujoco.json [more.json]
 
 The second form writes the ``## MuJoCo evaluation`` section of ``benchmarks/RESULTS.md``.
+``--kicks`` instead counts the control steps in which MuJoCo throws the block faster than
+0.2 m/s (the pusher moves at 0.14 m/s at most), for several pusher servos (``docs/mujoco.md``,
+"Kicks")::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/eval_mujoco.py RUN_DIR --kicks \\
+        --episodes 200 --seconds 10
 """
 
 from __future__ import annotations
@@ -47,6 +53,40 @@ def _simulator(sim: str, params):
     return MujocoSimulator(params)
 
 
+#: (label, MujocoConfig changes) of the ``--kicks`` table
+SERVOS = [
+    ("velocity 2000 N s/m", {"pusher_kv": 2000.0, "pusher_kp": None}),
+    ("velocity 1000 N s/m", {"pusher_kv": 1000.0, "pusher_kp": None}),
+    ("velocity 500 N s/m", {"pusher_kv": 500.0, "pusher_kp": None}),
+    ("velocity 200 N s/m + integral 5000 N/m (default)", {}),
+]
+
+
+def kicks(policy, episodes: int, seconds: float) -> list[dict]:
+    """Per servo: episodes with a kick, kick steps and the top block speed [m/s] over
+    ``episodes`` full-domain starts of ``seconds`` each (nominal world)."""
+    from dataclasses import replace
+
+    from ttdp.sim.mujoco import MujocoSimulator
+    from ttdp.sim.mujoco_model import DEFAULT_CONFIG
+    from ttdp.systems.pusher_slider.initial_states import initial_states
+    from ttdp.systems.pusher_slider.rollout import rollout
+
+    x0 = initial_states("full", n=episodes, params=PAPER)
+    out = []
+    for label, changes in SERVOS:
+        sim = MujocoSimulator(PAPER, replace(DEFAULT_CONFIG, **changes))
+        res = rollout(policy, x0, PAPER, n_steps=int(round(seconds / PAPER.dt)), record=True,
+                      compute_reward=False, simulator=sim)  # fmt: skip
+        speed = (res.states[1:, :, :2] - res.states[:-1, :, :2]).norm(dim=2) / PAPER.dt
+        kick = speed > 0.2
+        out.append({"servo": label, "episodes_kicked": int(kick.any(0).sum()),
+                    "kick_steps": int(kick.sum()), "top_speed": float(speed.max())})
+        print(f"{label:50s} episodes with a kick {out[-1]['episodes_kicked']:4d}  kick steps "
+              f"{out[-1]['kick_steps']:5d}  top speed {out[-1]['top_speed']:.2f} m/s", flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", nargs="?", default=None, help="run directory")
@@ -58,6 +98,8 @@ def main(argv=None) -> int:
                     help="only write the '## MuJoCo evaluation' section of RESULTS.md from "
                          "these result files (this script's, or `ttdp evaluate --json`)")
     ap.add_argument("--note", default="", help="with --render: a remark on the policy")
+    ap.add_argument("--kicks", action="store_true", help="count kicks per pusher servo")
+    ap.add_argument("--seconds", type=float, default=10.0, help="with --kicks: episode length")
     args = ap.parse_args(argv)
     if args.render:
         res = [json.loads(Path(f).read_text()) for f in args.render]
@@ -67,6 +109,11 @@ def main(argv=None) -> int:
         ap.error("a run directory is needed unless --render is given")
     torch.set_num_threads(1)
     policy, run = load_policy(args.run)
+    if args.kicks:
+        res = kicks(policy, args.episodes, args.seconds)
+        atomic_write_text(json.dumps({"run": str(run.path), "kicks": res}, indent=1) + "\n",
+                          args.out)
+        return 0
     out = {"run": str(run.path), "preset": run.preset.name, "episodes": args.episodes,
            "rows": []}  # fmt: skip
     for row in args.rows.split(","):
