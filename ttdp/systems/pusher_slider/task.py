@@ -22,10 +22,10 @@ DISCOUNT = 0.99
 DOMAIN_MARGIN = 0.02
 """Width [m] of the band inside the block-domain edge that the policy's domain constraint
 keeps clear of (:func:`clear_of_edge`). The constraint holds in the model that trained the
-policy; a policy that rides the edge of the domain leaves it in any other simulator. Measured
-in MuJoCo (1,000 full-domain starts of the ``quick`` policy, ``benchmarks/RESULTS.md``): 28
-exits without a band, 3 with 2 cm (3 with 1 cm; 2 of them start within 2 mm of the edge);
-in the model it changes none of the 1,000 results of either set."""
+policy; a policy that rides the domain edge leaves it in any other simulator: in MuJoCo, 10 of
+1,000 full-domain starts of the ``quick`` policy drifted out that way (``docs/mujoco.md``). In
+the model the 2 cm band leaves that policy's results as they were (1,000 starts per set: 100 %
+primary success on both, strict 100 % / 99.8 %, median final error 3.6 mm)."""
 
 def _step(states: torch.Tensor, actions: torch.Tensor, params: PusherSliderParams) -> torch.Tensor:
     return step(states, actions, params, validate=False)
