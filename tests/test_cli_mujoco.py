@@ -35,3 +35,31 @@ def test_simulate_in_mujoco_draws_with_mujoco(run_dir: Path, tmp_path: Path, cap
     d = json.loads(capsys.readouterr().out)
     assert d["sim"] == "mujoco" and {"x_err", "theta_err", "renderer"} <= set(d)
     assert png.read_bytes()[:4] == b"\x89PNG" and gif.read_bytes()[:3] == b"GIF"
+
+
+def test_mujoco_builds_the_presets_world_not_its_fitted_model(monkeypatch):
+    """A preset trained on parameters fitted to MuJoCo is evaluated in the physical world."""
+    pytest.importorskip("mujoco")
+    import types
+
+    import ttdp.sim.mujoco as mj_sim
+    from ttdp.run_dir import evaluate_run
+    from ttdp.systems.pusher_slider.params import PAPER
+    from ttdp.systems.pusher_slider.presets import get_train_preset
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(params, *a, **k):
+        seen.append(params)
+        raise Stop
+
+    monkeypatch.setattr(mj_sim, "MujocoSimulator", fake)
+    for name, want in (("quick_mujoco_fit", PAPER), ("quick", get_train_preset("quick").params)):
+        run = types.SimpleNamespace(preset=get_train_preset(name), task=None)
+        with pytest.raises(Stop):
+            evaluate_run(lambda s: s, run, episodes=1, sim="mujoco")
+        assert seen[-1] == want
+    assert get_train_preset("quick_mujoco_fit").params != PAPER

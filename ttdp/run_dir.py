@@ -266,7 +266,10 @@ def evaluate_run(
     if sim == "mujoco":
         from .sim.mujoco import MujocoSimulator
 
-        options["simulator"] = MujocoSimulator(options.get("params", run.preset.params))
+        # The simulated world is the physical system, not the model the policy was trained
+        # on (a preset trained on fitted parameters names its world).
+        world = preset_field(run.preset, "world", None) or run.preset.params
+        options["simulator"] = MujocoSimulator(options.get("params", world))
     return evaluate_task(run.task, policy, run.preset, episodes=episodes, which=which,
                          seed=seed, **options)
 

@@ -3,6 +3,7 @@ fingerprints."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -111,3 +112,29 @@ def test_checked_calls_catch_late_nan():
     a = torch.zeros(1, 2, dtype=torch.float64)
     with pytest.raises(NonFiniteError):
         p.checked_reward(s, a)
+
+
+def test_keep_replaces_exits_in_admissible_and_is_checked():
+    """``keep`` sees the current and the next state; a wrong return is named."""
+    from ttdp.systems import point_mass
+
+    base = point_mass.make_problem("tiny")
+    s = torch.tensor([[0.0, 0.0], [0.5, 0.5]], dtype=torch.float64)
+    a = torch.zeros(2, base.n_action, dtype=torch.float64)
+    calls = []
+
+    def keep(states, nxt):
+        calls.append((states.clone(), nxt.clone()))
+        return states[:, 0] < 0.25
+
+    prob = dataclasses.replace(base, keep=keep, validate=False)
+    assert prob.admissible(s, a).tolist() == [True, False]
+    assert torch.equal(calls[0][0], s) and torch.equal(calls[0][1], prob.step(s, a))
+    assert prob.with_order(tuple(reversed(range(base.n_state)))).admissible(s, a).tolist() == [
+        True, False]
+    assert prob.fingerprint == base.fingerprint
+    bad = dataclasses.replace(base, keep=lambda st, nx: st[:, 0], validate=False)
+    with pytest.raises(ProblemError, match="keep must return"):
+        bad.admissible(s, a)
+    with pytest.raises(ProblemError, match="keep"):
+        dataclasses.replace(base, keep=3)

@@ -54,7 +54,7 @@ def test_band_rule_against_a_reference_on_random_steps():
 
 def test_problem_admissible_keeps_the_band_and_never_traps_a_start():
     prob = make_problem(ps.TINY_GRID, ps.PAPER)
-    assert prob.margin == DOMAIN_MARGIN > 0
+    assert prob.keep.keywords["margin"] == DOMAIN_MARGIN > 0
     plain = make_problem(ps.TINY_GRID, ps.PAPER, margin=0.0)
     # the band changes no value function: same fingerprint, so old runs still load
     assert prob.fingerprint == plain.fingerprint

@@ -38,6 +38,7 @@ StepFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 ProjectFn = Callable[[torch.Tensor], torch.Tensor]
 ExitFn = Callable[[torch.Tensor], torch.Tensor]
+KeepFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 _N_PROBE = 32
 
@@ -174,6 +175,11 @@ class Problem:
             policy (:meth:`admissible`, used by :class:`~ttdp.dp.Policy`). A grid cannot
             resolve a constraint that one step can cross (a few millimetres against centimetre
             nodes), so it is enforced where the decision is made: per state, at run time.
+        keep: optional ``keep(states (N, n), next_states (N, n)) -> (N,) bool`` (next states
+            before projection): the steps the policy may take, when that is stricter than not
+            exiting (e.g. a safety band inside the domain edge) or depends on the current
+            state. Replaces ``~exits`` in :meth:`admissible`; like ``exits``, not part of the
+            backup or of the fingerprint.
         validate: run the probe check at construction (default true).
     """
 
@@ -189,6 +195,7 @@ class Problem:
     state_order: tuple[int, ...] | None = None
     action_order: tuple[int, ...] | None = None
     exits: ExitFn | None = None
+    keep: KeepFn | None = None
     validate: bool = field(default=True, repr=False)
 
     def __post_init__(self) -> None:
@@ -203,8 +210,9 @@ class Problem:
                 raise ProblemError(f"argument '{what}': expected a callable")
         if self.project is not None and not callable(self.project):
             raise ProblemError("argument 'project': expected a callable or None")
-        if self.exits is not None and not callable(self.exits):
-            raise ProblemError("argument 'exits': expected a callable or None")
+        for what in ("exits", "keep"):
+            if getattr(self, what) is not None and not callable(getattr(self, what)):
+                raise ProblemError(f"argument '{what}': expected a callable or None")
         bad_gamma = f"argument 'gamma': expected a number in (0, 1), got {self.gamma!r}"
         try:
             g = float(self.gamma)
@@ -281,7 +289,7 @@ class Problem:
             self.dt, self.project, self.params,
             tuple(state_order) if state_order is not None else self.state_order,
             tuple(action_order) if action_order is not None else self.action_order,
-            self.exits, validate=False,
+            self.exits, self.keep, validate=False,
         )
 
     # ----- checked calls ------------------------------------------------------------------
@@ -322,20 +330,23 @@ class Problem:
         return r, self.projected(self.checked_step(states, actions))
 
     def admissible(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """``(N,)`` bool: the step from ``states`` with ``actions`` stays in the domain (all True
-        without ``exits``). Natural order, ``(N, n)`` and ``(N, m)`` float."""
-        if self.exits is None:
+        """``(N,)`` bool: the policy may take ``actions`` in ``states``: ``keep(states, next)``
+        if given, else the step stays in the domain (all True without ``exits``). Natural
+        order, ``(N, n)`` and ``(N, m)`` float."""
+        if self.exits is None and self.keep is None:
             return torch.ones(states.shape[0], dtype=torch.bool, device=states.device)
-        out = self.exits(self.checked_step(states, actions))
+        nxt = self.checked_step(states, actions)
+        what = "keep" if self.keep is not None else "exits"
+        out = self.keep(states, nxt) if self.keep is not None else self.exits(nxt)
         if (not isinstance(out, torch.Tensor) or out.dtype != torch.bool
                 or tuple(out.shape) != (states.shape[0],)):
             got = (f"{out.dtype} {tuple(out.shape)}" if isinstance(out, torch.Tensor)
                    else type(out).__name__)
             raise ProblemError(
-                f"problem '{self.name}': exits must return a ({states.shape[0]},) bool tensor, "
+                f"problem '{self.name}': {what} must return a ({states.shape[0]},) bool tensor, "
                 f"got {got}"
             )
-        return ~out
+        return out if self.keep is not None else ~out
 
     # ----- identity -----------------------------------------------------------------------
     def identity(self) -> dict:

@@ -33,6 +33,8 @@ class PusherTrainPreset:
         eval_every: run the periodic closed-loop evaluation every this many iterations.
         eval_episodes: episodes of the periodic evaluation (seeded starts, full domain).
         description: one line for ``--help`` and reports.
+        world: the physical block and pusher that other simulators (MuJoCo) build, when they
+            differ from the model the policy is trained on (``params``); ``None``: ``params``.
     """
 
     name: str
@@ -43,6 +45,7 @@ class PusherTrainPreset:
     eval_every: int
     eval_episodes: int
     description: str
+    world: PusherSliderParams | None = None
 
     def problem(self) -> Problem:
         """The :class:`~ttdp.dp.Problem` of this preset."""
@@ -119,7 +122,7 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
 # grids, discount and solver are those of `quick`.
 MUJOCO_FIT = replace(PAPER, c_override=0.0446, mu_p=0.256)
 TRAIN_PRESETS["quick_mujoco_fit"] = replace(
-    TRAIN_PRESETS["quick"], name="quick_mujoco_fit", params=MUJOCO_FIT,
+    TRAIN_PRESETS["quick"], name="quick_mujoco_fit", params=MUJOCO_FIT, world=PAPER,
     description="quick, trained on the model parameters fitted to MuJoCo (c 44.6 mm, mu_p 0.256)",
 )
 

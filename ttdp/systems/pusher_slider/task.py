@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from functools import partial
 
 import torch
@@ -88,31 +87,6 @@ def clear_of_edge(states: torch.Tensor, next_states: torch.Tensor, params: Pushe
     return ~exits(next_states, params) & (inner | (d1 <= d0).all(dim=1))
 
 
-@dataclass(frozen=True)
-class _PusherProblem(Problem):
-    """The pushing :class:`~ttdp.dp.Problem` whose admissible actions also keep the block
-    :data:`DOMAIN_MARGIN` clear of the domain edge (:func:`clear_of_edge`); ``exits`` (the
-    failure test of an evaluation) is the plain domain. The band changes no value function, so
-    it is not part of the fingerprint."""
-
-    margin: float = 0.0
-
-    def admissible(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """``(N,)`` bool: :func:`clear_of_edge` of the model step (natural order, ``(N, 6)`` and
-        ``(N, 3)`` float)."""
-        nxt = self.checked_step(states, actions)
-        return clear_of_edge(states, nxt, self.params, self.margin)
-
-    def with_order(self, state_order: Sequence[int] | None = None,
-                   action_order: Sequence[int] | None = None) -> Problem:
-        """The same problem (band included) with another TT variable order."""
-        return replace(
-            self, validate=False,
-            state_order=tuple(state_order) if state_order is not None else self.state_order,
-            action_order=tuple(action_order) if action_order is not None else self.action_order,
-        )
-
-
 def make_problem(
     grids: PusherSliderGrids,
     params: PusherSliderParams = PAPER,
@@ -150,7 +124,7 @@ def make_problem(
                params.s_y_bounds[1] - params.s_y_bounds[0]) / 2
     if not (ok and 0.0 <= margin < half):
         raise ValueError(f"argument 'margin': expected a number in [0, {half:g}) m, got {margin!r}")
-    return _PusherProblem(
+    return Problem(
         name="pusher_slider",
         state_grid=grids.state,
         action_grid=grids.action,
@@ -162,5 +136,5 @@ def make_problem(
         params=params,
         state_order=state_order,
         exits=partial(exits, params=params),
-        margin=float(margin),
+        keep=partial(clear_of_edge, params=params, margin=float(margin)),
     )
