@@ -75,17 +75,7 @@ def _grid_projection(problem: Problem) -> list[dict]:
 def _check_projection(spec: list[dict] | None, problem: Problem, task: str) -> None:
     """Raise unless ``spec`` applied as data equals ``problem.project`` on seeded states over
     the grid's extent and as far again beyond each side of it."""
-    g = torch.Generator().manual_seed(0)
-    cols = []
-    for ax in problem.state_grid.axes:
-        if ax.is_discrete:
-            k = torch.randint(0, ax.n, (_N_CHECK,), generator=g)
-            cols.append(ax.node_tensor(dtype=torch.float64)[k])
-        else:
-            span = ax.hi - ax.lo
-            u = torch.rand(_N_CHECK, generator=g, dtype=torch.float64)
-            cols.append(ax.lo - span + 3.0 * span * u)
-    x = torch.stack(cols, dim=1)
+    x = problem.state_grid.random_points(_N_CHECK, torch.Generator().manual_seed(0), beyond=1.0)
     want = problem.projected(x)
     got = project_batch(check_projection(spec, problem.n_state), x)
     if not torch.equal(got, want):

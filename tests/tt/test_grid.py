@@ -186,3 +186,23 @@ def test_grid_bad_inputs():
         Grid(())
     with pytest.raises(TypeError, match="Axis"):
         Grid.of(Axis.uniform(0.0, 1.0, 3), "y")
+
+
+def test_random_points_cover_the_extent_and_reject_bad_input():
+    g = Grid.of(Axis.uniform(-1.0, 2.0, 5), Axis.discrete([0.0, 1.0, 3.0]),
+                Axis.uniform(0.0, 1.0, 4, periodic=True))
+    x = g.random_points(4000, torch.Generator().manual_seed(0))
+    assert x.shape == (4000, 3) and x.dtype == torch.float64
+    assert float(x[:, 0].min()) >= -1.0 and float(x[:, 0].max()) <= 2.0
+    assert set(x[:, 1].tolist()) == {0.0, 1.0, 3.0}
+    wide = g.random_points(4000, torch.Generator().manual_seed(0), beyond=1.0)
+    assert float(wide[:, 0].min()) < -1.0 - 2.0 and float(wide[:, 0].max()) > 2.0 + 2.0
+    assert float(wide[:, 0].min()) >= -4.0 and float(wide[:, 0].max()) <= 5.0
+    again = g.random_points(4000, torch.Generator().manual_seed(0))
+    assert torch.equal(x, again)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="'n'"):
+            g.random_points(bad)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="beyond"):
+            g.random_points(3, beyond=bad)

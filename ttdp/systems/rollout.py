@@ -83,16 +83,7 @@ def uniform_starts(problem: Problem, n: int, seed: int) -> torch.Tensor:
     """``(n, d_s)`` float64 starts drawn uniformly over the state grid's extent (continuous
     axes uniform on ``[lo, hi]``, discrete axes uniform over their choices), seeded."""
     check_int("n", n, minimum=1)
-    g = torch.Generator().manual_seed(int(seed))
-    cols = []
-    for ax in problem.state_grid.axes:
-        if ax.is_discrete:
-            k = torch.randint(0, ax.n, (n,), generator=g)
-            cols.append(ax.node_tensor(dtype=torch.float64)[k])
-        else:
-            u = torch.rand(n, generator=g, dtype=torch.float64)
-            cols.append(ax.lo + (ax.hi - ax.lo) * u)
-    return torch.stack(cols, dim=1)
+    return problem.state_grid.random_points(n, torch.Generator().manual_seed(int(seed)))
 
 
 def grid_task(

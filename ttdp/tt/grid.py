@@ -8,6 +8,7 @@ The axes themselves are :mod:`ttdp.tt.axis` (re-exported here).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -169,6 +170,27 @@ class Grid:
         dev = generator.device if generator is not None else device
         cols = [torch.randint(0, a.n, (n,), generator=generator, device=dev) for a in self.axes]
         return torch.stack(cols, 1)
+
+    def random_points(
+        self, n: int, generator: torch.Generator | None = None, *, beyond: float = 0.0
+    ) -> torch.Tensor:
+        """``(n, d)`` float64 points: continuous axes uniform on ``[lo - beyond * span,
+        hi + beyond * span]`` (``span = hi - lo``), discrete axes uniform over their choices;
+        drawn axis by axis from ``generator`` (CPU)."""
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"argument 'n': expected an int >= 1, got {n!r}")
+        if not (isinstance(beyond, (int, float)) and math.isfinite(beyond) and beyond >= 0):
+            raise ValueError(f"argument 'beyond': expected a finite number >= 0, got {beyond!r}")
+        cols = []
+        for ax in self.axes:
+            if ax.is_discrete:
+                k = torch.randint(0, ax.n, (n,), generator=generator)
+                cols.append(ax.node_tensor(dtype=torch.float64)[k])
+            else:
+                span = ax.hi - ax.lo
+                u = torch.rand(n, generator=generator, dtype=torch.float64)
+                cols.append(ax.lo - beyond * span + (1 + 2 * beyond) * span * u)
+        return torch.stack(cols, dim=1)
 
     def to_dict(self) -> dict:
         return {"axes": [a.to_dict() for a in self.axes]}
