@@ -254,7 +254,7 @@ def _category(key: tuple) -> str | None:
         return "pivot search, index bookkeeping"
     if base == "maxvol.py":
         return "maxvol"
-    if base in ("_cross_valid.py", "_cross_run.py", "cross.py"):
+    if base in ("_cross_valid.py", "_cross_run.py", "_cross_pivots.py", "cross.py"):
         return "validation, check, sweep control"
     if base in ("round.py", "ops.py", "tensor.py"):
         return "rounding, TT ops"
