@@ -259,3 +259,26 @@ def test_lookahead_over_all_actions_is_the_bellman_optimality_backup():
     assert rel(plain) > 1e-2, rel(plain)
     with pytest.raises(ValueError, match="lookahead"):
         SolverConfig(lookahead=0)
+
+
+def test_value_smoothing_filters_the_value_cross_result():
+    """The first iteration (V^0 = 0, A^0 = R in both runs): the value cross sees the same
+    target, so the smoothed run's V^1 is the plain run's V^1 with the three-point filter
+    applied along the named axis (written out here with shifts of the dense values)."""
+    from ttdp.systems import point_mass
+
+    prob = point_mass.make_problem("tiny")
+    _, _, done, _ = tiny_solutions("point_mass")
+    cfg = done.config.replace(max_iterations=1, n_v=1)
+    plain = solve(prob, cfg)
+    smoothed = solve(prob, cfg.replace(value_smoothing=("y",)))
+    v = plain.values_on_grid()
+    ref = v.clone()
+    ref[:, 1:-1] = 0.5 * v[:, 1:-1] + 0.25 * (v[:, :-2] + v[:, 2:])
+    torch.testing.assert_close(smoothed.values_on_grid(), ref, rtol=1e-10, atol=1e-12)
+    assert not torch.allclose(ref, v)
+    assert smoothed.config.value_smoothing == ("y",)
+    with pytest.raises(ValueError, match="'z' is not a state axis"):
+        solve(prob, cfg.replace(value_smoothing=("z",)))
+    with pytest.raises(ValueError, match="value_smoothing"):
+        SolverConfig(value_smoothing="y")

@@ -43,6 +43,12 @@ class Context:
         for k in self.grid_s.shape:
             n_states *= k
         self.cacheable = cfg.cache_policy and n_states < MAX_CACHE_STATES
+        names = self.grid_s.names
+        for name in cfg.value_smoothing:
+            if name not in names:
+                raise ValueError(f"argument 'value_smoothing': '{name}' is not a state axis of "
+                                 f"problem '{problem.name}' (its axes: {', '.join(names)})")
+        self.smooth_axes = tuple(names.index(name) for name in cfg.value_smoothing)
 
     def model(
         self, s_tt: torch.Tensor, a_tt: torch.Tensor

@@ -79,6 +79,12 @@ class SolverConfig:
             the one with the largest one-step backup ``R + gamma V^{k-1}(f(s, a))`` is taken,
             so an error of ``A`` near the gaps between good actions does not reach the value
             target (``c`` times the model evaluations of the policy).
+        value_smoothing: names of continuous state axes along which ``V`` is smoothed after
+            each value cross that changed it (:func:`ttdp.tt.smooth.smooth`, the three-point
+            binomial filter; ranks unchanged). On fine axes a cross's error alternates from
+            node to node; looked up at next states a few nodes away, it does not cancel in the
+            advantage target ``R + gamma V(f(s, a)) - V(s)`` and the advantage cross then
+            spends rank on it (see ``docs/solver.md``). Empty: no smoothing.
     """
 
     value: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
@@ -96,6 +102,7 @@ class SolverConfig:
     reward_scaling: RewardScaling = RewardScaling.NONE
     cache_policy: bool = True
     lookahead: int = 1
+    value_smoothing: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name, cls in _PARTS.items():
@@ -109,6 +116,12 @@ class SolverConfig:
                                 f"{type(part).__name__}")
         check_int("n_v", self.n_v, minimum=1)
         check_int("lookahead", self.lookahead, minimum=1)
+        names = self.value_smoothing
+        if isinstance(names, str) or not isinstance(names, (tuple, list)) or not all(
+                isinstance(x, str) and x for x in names) or len(set(names)) != len(names):
+            raise ValueError("argument 'value_smoothing': expected a tuple of distinct state axis "
+                             f"names, got {names!r}")
+        object.__setattr__(self, "value_smoothing", tuple(names))
         check_probability("alpha", self.alpha)
         if self.alpha == 0:
             raise ValueError("argument 'alpha': expected a number in (0, 1], got 0")

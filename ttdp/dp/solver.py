@@ -35,6 +35,7 @@ from ..tt.create import zeros
 from ..tt.cross import StopReason
 from ..tt.ops import mean, norm
 from ..tt.round import round as tt_round
+from ..tt.smooth import smooth
 from ..tt.tensor import TT
 from ._context import Clock, Context, policy_rows_fn, reward_fn
 from .checkpoint import Checkpoint, check_compatible, load_checkpoint, save_checkpoint
@@ -118,7 +119,8 @@ def _iteration(
         fit = ctx.cross(bellman, ctx.grid_s, part="value", seed=seeds[1 + j], start=v_old)
         if fit.unchanged and j == 0:
             skipped_change = fit.error
-        v = fit.tt
+        # An unchanged start was smoothed when it was made; smoothing it again would compound.
+        v = smooth(fit.tt, ctx.smooth_axes) if ctx.smooth_axes and not fit.unchanged else fit.tt
         clock.evals["value"] += fit.evaluations
         err_v, stop_v = fit.error, fit.stop
         sweeps_v += fit.sweeps
