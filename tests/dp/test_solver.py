@@ -280,5 +280,9 @@ def test_value_smoothing_filters_the_value_cross_result():
     assert smoothed.config.value_smoothing == ("y",)
     with pytest.raises(ValueError, match="'z' is not a state axis"):
         solve(prob, cfg.replace(value_smoothing=("z",)))
+    twice = solve(prob, cfg.replace(value_smoothing=("y", "y")))
+    ref2 = ref.clone()
+    ref2[:, 1:-1] = 0.5 * ref[:, 1:-1] + 0.25 * (ref[:, :-2] + ref[:, 2:])
+    torch.testing.assert_close(twice.values_on_grid(), ref2, rtol=1e-10, atol=1e-12)
     with pytest.raises(ValueError, match="value_smoothing"):
         SolverConfig(value_smoothing="y")

@@ -78,6 +78,16 @@ def test_passes_equal_repeated_filtering():
     assert torch.allclose(f3.sum(1), torch.ones(8, dtype=torch.float64))
 
 
+def test_passes_per_axis():
+    grid = _grid((5, 7, 6), periodic=(2,))
+    tt = rand(grid.shape, 3, generator=torch.Generator().manual_seed(3)).with_grid(grid)
+    twice = smooth(smooth(tt, [0, 2]), [2])
+    torch.testing.assert_close(full(smooth(tt, {0: 1, 2: 2})), full(twice), rtol=1e-12,
+                               atol=1e-12)
+    torch.testing.assert_close(full(smooth(tt, [1], passes=2)), full(smooth(smooth(tt, [1]), [1])),
+                               rtol=1e-12, atol=1e-12)
+
+
 def test_dtype_follows_input():
     grid = _grid((5, 6))
     tt = rand(grid.shape, 2, generator=torch.Generator().manual_seed(0)).to(

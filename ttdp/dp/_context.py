@@ -48,7 +48,9 @@ class Context:
             if name not in names:
                 raise ValueError(f"argument 'value_smoothing': '{name}' is not a state axis of "
                                  f"problem '{problem.name}' (its axes: {', '.join(names)})")
-        self.smooth_axes = tuple(names.index(name) for name in cfg.value_smoothing)
+        # axis (TT order) -> filter passes: a name listed twice is filtered twice
+        self.smooth_axes = {names.index(n): cfg.value_smoothing.count(n)
+                            for n in dict.fromkeys(cfg.value_smoothing)}
 
     def model(
         self, s_tt: torch.Tensor, a_tt: torch.Tensor

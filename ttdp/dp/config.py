@@ -84,7 +84,8 @@ class SolverConfig:
             binomial filter; ranks unchanged). On fine axes a cross's error alternates from
             node to node; looked up at next states a few nodes away, it does not cancel in the
             advantage target ``R + gamma V(f(s, a)) - V(s)`` and the advantage cross then
-            spends rank on it (see ``docs/solver.md``). Empty: no smoothing.
+            spends rank on it (see ``docs/solver.md``). A name given twice is filtered twice
+            (the five-point binomial filter). Empty: no smoothing.
     """
 
     value: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
@@ -118,9 +119,9 @@ class SolverConfig:
         check_int("lookahead", self.lookahead, minimum=1)
         names = self.value_smoothing
         if isinstance(names, str) or not isinstance(names, (tuple, list)) or not all(
-                isinstance(x, str) and x for x in names) or len(set(names)) != len(names):
-            raise ValueError("argument 'value_smoothing': expected a tuple of distinct state axis "
-                             f"names, got {names!r}")
+                isinstance(x, str) and x for x in names):
+            raise ValueError("argument 'value_smoothing': expected a tuple of state axis names, "
+                             f"got {names!r}")
         object.__setattr__(self, "value_smoothing", tuple(names))
         check_probability("alpha", self.alpha)
         if self.alpha == 0:

@@ -120,7 +120,9 @@ def _iteration(
         if fit.unchanged and j == 0:
             skipped_change = fit.error
         # An unchanged start was smoothed when it was made; smoothing it again would compound.
-        v = smooth(fit.tt, ctx.smooth_axes) if ctx.smooth_axes and not fit.unchanged else fit.tt
+        v = fit.tt
+        if ctx.smooth_axes and not fit.unchanged:
+            v = smooth(v, ctx.smooth_axes)
         clock.evals["value"] += fit.evaluations
         err_v, stop_v = fit.error, fit.stop
         sweeps_v += fit.sweeps

@@ -14,7 +14,7 @@ completely and damps a sinusoid of wavelength ``L`` nodes by ``cos^2(pi / L)`` (
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import torch
 
@@ -65,13 +65,14 @@ def binomial_filter(
     return out
 
 
-def smooth(tt: TT, axes: Sequence[int], *, passes: int = 1) -> TT:
+def smooth(tt: TT, axes: Sequence[int] | Mapping[int, int], *, passes: int = 1) -> TT:
     """``tt`` filtered along ``axes`` by :func:`binomial_filter` (ranks unchanged).
 
     Args:
         tt: a TT with a grid (the grid says which axes are periodic or discrete).
-        axes: indices of continuous axes of ``tt.grid`` with at least 3 nodes, each at most once.
-        passes: filter applications per axis (>= 1).
+        axes: indices of continuous axes of ``tt.grid`` with at least 3 nodes, each at most
+            once; or a mapping ``{axis: passes}`` for a number of passes per axis.
+        passes: filter applications per axis (>= 1) when ``axes`` is a sequence.
 
     Returns:
         A new TT on the same grid, same dtype and device; equal to applying the filter matrix
@@ -83,7 +84,8 @@ def smooth(tt: TT, axes: Sequence[int], *, passes: int = 1) -> TT:
     tt = check_tt("tt", tt)
     if tt.grid is None:
         raise ValueError("argument 'tt': expected a TT with a grid (smooth needs its axes)")
-    axes = list(axes)
+    per_axis = dict(axes) if isinstance(axes, Mapping) else None
+    axes = list(per_axis) if per_axis is not None else list(axes)
     if len(set(axes)) != len(axes):
         raise ValueError(f"argument 'axes': expected distinct axis indices, got {axes}")
     cores = list(tt.cores)
@@ -99,7 +101,8 @@ def smooth(tt: TT, axes: Sequence[int], *, passes: int = 1) -> TT:
         n = cores[k].shape[1]
         if n < 3:
             raise ValueError(f"argument 'axes': axis {k} ('{ax.name}') has {n} < 3 nodes")
-        f = binomial_filter(n, periodic=ax.periodic, passes=passes, dtype=cores[k].dtype,
+        p = per_axis[k] if per_axis is not None else passes
+        f = binomial_filter(n, periodic=ax.periodic, passes=p, dtype=cores[k].dtype,
                             device=cores[k].device)
         cores[k] = torch.einsum("mn,anb->amb", f, cores[k])
     return TT(cores, grid=tt.grid)
