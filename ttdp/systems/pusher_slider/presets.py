@@ -104,11 +104,16 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         # the cold retry could not catch up; with the one-node-slice test the ~5 validation
         # points per node of the 200-node axes added pivots the functions did not need (V rank
         # 21 -> 46, A at its cap by iteration 19). Both are off here.
+        # The value cross's error alternates from node to node on the 200-node axes; a step
+        # moves a few nodes, so it does not cancel in V(f(s, a)) - V(s) and the advantage cross
+        # chased it until its rank hit the cap (iteration 16-18, then 0-49 % success). Smoothing
+        # V along the four fine axes removes it (docs/solver.md).
         solver=SolverConfig(
             value=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=5, slice_factor=None),
             advantage=CrossConfig(eps=1e-3, max_rank=150, max_sweeps=8, slice_factor=None),
             n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=10**5,
+            value_smoothing=("s_x", "s_y", "s_theta", "p_y"),
         ),
         eval_every=5,
         eval_episodes=100,
