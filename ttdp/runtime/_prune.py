@@ -116,19 +116,35 @@ class PruneTables:
         self.bounds = np.ascontiguousarray(np.concatenate([c.T, emax[:, None], h.T], 1))
         self.rows = np.ascontiguousarray(np.concatenate([w.T, e[:, None]], 1)[ids])
         self.basis_t = np.ascontiguousarray(basis.T)
-        self.basis = np.ascontiguousarray(basis)
         self.ids = ids
         self.k, self.r = k, r
         self.mmax = float(norms.max())
+        # rho^2 <= ||v||^2 - ||z||^2 + rho_slack ||v||^2 in float64 (the rounding of z = U^T v,
+        # of both squared norms and of U^T U - I; see Pruner.best)
+        ugap = float(np.linalg.norm(basis.T @ basis - np.eye(k), 2))
+        self.rho_slack = (2 * r * math.sqrt(k) + 2 * r + k + 8) * 2.0**-52 + 2 * ugap
         self.scale = float(max(self.mmax, np.abs(self.bounds).sum(1).max(),
                                np.abs(self.rows).sum(2).max()))
+        # the bound GEMVs run in float32 (half the bytes); Pruner.best widens the comparisons
+        # by their rounding, bounded with these row sums
+        self.bounds32 = self.bounds.astype(np.float32)
+        self.rows32 = self.rows.astype(np.float32)
+        self.scale_b = float(np.abs(self.bounds).sum(1).max())
+        self.scale_r = float(np.abs(self.rows).sum(2).max())
 
 
 class Pruner:
     """The pruned argmax for one dtype.
 
+    The bound GEMVs run in float32 whatever the call's dtype, their comparisons widened by
+    their rounding error (``slack_b``, ``slack_r`` per unit ``||v||``). In float64 the exact
+    scores are screened in float32 too: every candidate's float32 score is within ``delta``
+    of its float64 one, so the float64 maximum is among those within ``2 delta`` of the float32
+    maximum (usually one), which alone are scored in float64 (half the bytes of scoring every
+    candidate in float64; the batch path's screen, :meth:`ttdp.runtime._cpu.CpuPlan._screen`).
+
     Args:
-        tables: :class:`PruneTables` (float64 bounds).
+        tables: :class:`PruneTables` (float64 bounds and their float32 copies).
         mrows: :func:`block_rows` of the action-side matrix in the call's dtype (float32 or
             float64).
     """
@@ -141,18 +157,46 @@ class Pruner:
                              f"{mrows.shape}")
         self.block = b
         self.mrows = mrows
-        self.mblocks = mrows.reshape(g, b, t.r)
+        self.screen = mrows.dtype == np.float64
+        self.m32 = mrows.astype(np.float32) if self.screen else mrows
+        self.mblocks32 = self.m32.reshape(g, b, t.r)
         self.flat_ids = t.ids.ravel()
         self.row_of = np.arange(g * b).reshape(g, b)
         k = t.k
         self.zz = np.empty(2 * k + 1)  # [z, rho, |z|]
-        self.res = np.empty(t.r)
-        self.ub = np.empty(g)
+        self.z, self.za = self.zz[:k], self.zz[k + 1 :]
+        self.zz32 = np.empty(2 * k + 1, dtype=np.float32)
+        self.zr32 = self.zz32[: k + 1]
+        self.v32 = np.empty(t.r, dtype=np.float32)
+        self.ub = np.empty(g, dtype=np.float32)
+        self.s0 = np.empty(b, dtype=np.float32)
+        self._blocks(min(g, 64))
+        self._cands(min(g * b, 1024))
         # margin per unit ||v||: rounding of L (r-term sum in the call's dtype, and M's own
         # rounding to it) plus that of the float64 bounds and U's orthogonality
         eps = float(np.finfo(mrows.dtype).eps)
         self.tol_per_norm = ((t.r + 2) * eps * t.mmax + 1e-10 * t.scale + 2 * t.gmax)
+        self.rho_slack = t.rho_slack
+        u32 = 2.0**-24  # float32 unit round-off
+        # |float32 score - exact score| <= delta ||v||: the rounding of v and M to float32 and
+        # of an r-term sum (Cauchy-Schwarz on |v| . |M_a|)
+        self.delta_per_norm = (t.r + 4) * u32 * t.mmax * 1.01 if self.screen else 0.0
+        # float32 bound GEMVs: the rounding of the tables, of [z, rho, |z|] (entries <= ||v||)
+        # and of the sums
+        self.slack_b = (2 * k + 6) * u32 * t.scale_b * 1.01
+        self.slack_r = (k + 5) * u32 * t.scale_r * 1.01
         self.last = (0, 0)  # (blocks kept, candidates scored) of the latest call
+
+    def _blocks(self, n: int) -> None:
+        """Gather buffers for ``n`` kept blocks (grown on demand, never per call)."""
+        b, k = self.block, self.t.k
+        self.rbuf = np.empty((n, b, k + 1), dtype=np.float32)
+        self.uabuf = np.empty(n * b, dtype=np.float32)
+
+    def _cands(self, n: int) -> None:
+        """Gather buffers for ``n`` candidates."""
+        self.cbuf = np.empty((n, self.t.r), dtype=np.float32)
+        self.sbuf = np.empty(n, dtype=np.float32)
 
     def best(self, v: np.ndarray) -> int:
         """Flat action index of ``argmax_a v . M[:, a]`` (first one on ties).
@@ -160,37 +204,69 @@ class Pruner:
         Args:
             v: ``(r,)`` state vector in the pruner's dtype.
         """
-        t, k, zz = self.t, self.t.k, self.zz
-        v64 = v if v.dtype == np.float64 else v.astype(np.float64)
-        z = np.dot(t.basis_t, v64, out=zz[:k])
-        res = self.res
-        np.dot(t.basis, z, out=res)
-        np.subtract(v64, res, out=res)
-        zz[k] = math.sqrt(float(np.dot(res, res))) * (1 + _SLACK)
-        np.abs(z, out=zz[k + 1 :])
-        tol = self.tol_per_norm * math.sqrt(float(np.dot(v64, v64)))
-        ub = np.dot(t.bounds, zz, out=self.ub)
+        t, k, b = self.t, self.t.k, self.block
+        if self.screen:
+            v64, v32 = v, self.v32
+            np.copyto(v32, v, casting="same_kind")
+        else:
+            v64, v32 = v.astype(np.float64), v
+        z = np.dot(t.basis_t, v64, out=self.z)
+        nv2 = float(np.dot(v64, v64))
+        # rho = ||v - U z|| from ||v||^2 - ||z||^2, whose rounding (and U's orthogonality)
+        # rho_slack covers: one GEMV fewer than forming the residual
+        rho2 = nv2 - float(np.dot(z, z)) + self.rho_slack * nv2
+        self.zz[k] = math.sqrt(rho2) * (1 + _SLACK) if rho2 > 0.0 else 0.0
+        np.abs(z, out=self.za)
+        np.copyto(self.zz32, self.zz, casting="same_kind")
+        nv = math.sqrt(nv2)
+        tol, delta = self.tol_per_norm * nv, self.delta_per_norm * nv
+        ub = np.dot(t.bounds32, self.zz32, out=self.ub)
         g0 = int(ub.argmax())
-        s0 = np.dot(self.mblocks[g0], v)
-        lo = float(s0.max()) - tol
-        sel = np.flatnonzero(ub >= lo)
-        if len(sel) == 1:  # the first block holds every candidate
-            self.last = (1, self.block)
-            return self._pick(self.row_of[g0], s0, v, tol)
-        ua = np.dot(t.rows[sel].reshape(-1, k + 1), zz[: k + 1])
-        keep = np.flatnonzero(ua >= lo)
-        rows = self.row_of[sel].ravel()[keep]
-        self.last = (len(sel), len(rows))
-        return self._pick(rows, np.dot(self.mrows[rows], v), v, tol)
+        s0 = np.dot(self.mblocks32[g0], v32, out=self.s0)
+        lo = float(s0.max()) - tol - delta  # at most the best score less tol
+        sel = np.flatnonzero(ub >= lo - self.slack_b * nv)
+        ns = len(sel)
+        if ns == 1:  # the first block holds every candidate
+            self.last = (1, b)
+            return self._final(self.row_of[g0], s0, v, tol, delta)
+        if ns > self.rbuf.shape[0]:
+            self._blocks(max(ns, 2 * self.rbuf.shape[0]))
+        rb = t.rows32.take(sel, 0, out=self.rbuf[:ns])
+        ua = np.dot(rb.reshape(ns * b, k + 1), self.zr32, out=self.uabuf[: ns * b])
+        keep = np.flatnonzero(ua >= lo - self.slack_r * nv)
+        rows = self.row_of.take(sel, 0).ravel().take(keep)
+        nr = len(rows)
+        self.last = (ns, nr)
+        if nr > self.cbuf.shape[0]:
+            self._cands(max(nr, 2 * self.cbuf.shape[0]))
+        cand = self.m32.take(rows, 0, out=self.cbuf[:nr])
+        return self._final(rows, np.dot(cand, v32, out=self.sbuf[:nr]), v, tol, delta)
+
+    def _final(self, rows: np.ndarray, s: np.ndarray, v: np.ndarray, tol: float,
+               delta: float) -> int:
+        """The argmax among candidate ``rows`` from their float32 scores ``s``: in float32
+        directly, in float64 from the float64 scores of those within ``2 delta`` of the best
+        (the float64 maximum is one of them)."""
+        if not self.screen:
+            return self._pick(rows, s, v, tol)
+        i = int(s.argmax())
+        # rounded down, so the float32 comparison keeps every candidate
+        thr = np.nextafter(np.float32(float(s[i]) - 2.0 * delta), np.float32(-np.inf))
+        near = np.flatnonzero(s >= thr)
+        if len(near) == 1:
+            return int(self.flat_ids[rows[i]])
+        rows = rows.take(near)
+        return self._pick(rows, np.dot(self.mrows.take(rows, 0), v), v, tol)
 
     def _pick(self, rows: np.ndarray, s: np.ndarray, v: np.ndarray, tol: float) -> int:
-        """The first action of the best score among ``rows`` (scores ``s``). A GEMV may sum
-        rows in different orders (unrolled and remainder loops), so the scores within its
-        round-off of the best are summed again row by row, in one order for all: identical
-        columns then tie exactly, and the first one wins."""
-        near = np.flatnonzero(s >= float(s.max()) - tol)
-        if len(near) == 1:
-            return int(self.flat_ids[rows[near[0]]])
+        """The first action of the best score among ``rows`` (scores ``s`` in ``v``'s dtype).
+        A GEMV may sum rows in different orders (unrolled and remainder loops), so the scores
+        within its round-off of the best are summed again row by row, in one order for all:
+        identical columns then tie exactly, and the first one wins."""
+        i = int(s.argmax())
+        near = s >= float(s[i]) - tol
+        if np.count_nonzero(near) == 1:
+            return int(self.flat_ids[rows[i]])
         rows = rows[near]
         s = (self.mrows[rows] * v).sum(1)
         return int(self.flat_ids[rows[s == s.max()]].min())

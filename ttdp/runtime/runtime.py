@@ -232,13 +232,14 @@ class PolicyRuntime:
         sp = self._single.get(dtype)
         if sp is None:
             npd = np.float32 if dtype == torch.float32 else np.float64
-            cores = [c.numpy().astype(npd) for c in self.cores[: self.n_state]]
+            cores = [c.to(torch.float64).numpy() for c in self.cores[: self.n_state]]
             mat = self._search(dtype)[0]
             if mat is None:
                 mat = self._single_matrix()
                 mat = (tuple(m.numpy().astype(npd) for m in mat) if isinstance(mat, tuple)
                        else mat.numpy().astype(npd))
-            sp = SinglePath(cores, self._lookups, mat, self.action_table.numpy().astype(npd))
+            sp = SinglePath(cores, self._lookups, mat, self.action_table.numpy().astype(npd),
+                            npd)
             self._single[dtype] = sp
         return sp
 
