@@ -30,11 +30,12 @@ from bisect import bisect_right
 import numpy as np
 import torch
 
-from ..tt.grid import Axis
+from ..tt.grid import Axis, Grid
 from ._prune import Pruner
+from .projection import Projection
 
-__all__ = ["AxisLookup", "SinglePath", "LEFT_BUDGET", "factored_wins", "factored_actions",
-           "finite_floats"]
+__all__ = ["AxisLookup", "SinglePath", "StateFront", "LEFT_BUDGET", "factored_wins",
+           "factored_actions", "finite_floats"]
 
 #: Most elements of the one-state path's leading-axes table (64 MiB in float64; the paper
 #: grid's first two axes at rank 135: 5.5 M).
@@ -225,6 +226,59 @@ def finite_floats(state: object, n: int) -> list[float]:
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
         raise ValueError(f"argument 'state': expected {n} finite numbers, got {vals}")
     return vals
+
+
+class StateFront:
+    """One state's way in: discrete values checked, projected (as
+    :func:`~ttdp.runtime.projection.project_values`) and put in TT order, in one pass.
+
+    Args:
+        grid: the state grid (natural order); projection: the normalized projection;
+        order: the TT order of the state axes.
+    """
+
+    def __init__(self, grid: Grid, projection: Projection, order: tuple[int, ...]) -> None:
+        self.grid = grid
+        ops = {"none": 0, "clamp": 1, "wrap": 2}
+        self.steps = []
+        for k in order:
+            ax = grid.axes[k]
+            op, a, b = projection[k]
+            choices = frozenset(float(v) for v in ax.nodes) if ax.is_discrete else None
+            self.steps.append((k, ops[op], a, b, choices))
+        self.n = grid.d
+
+    def tt_values(self, vals: list[float]) -> list[float]:
+        """Finite natural-order floats (``n``) -> projected values in TT order.
+
+        Raises:
+            ValueError: a discrete axis holding a value that is not one of its choices.
+        """
+        out = []
+        for k, op, a, b, choices in self.steps:
+            v = vals[k]
+            if choices is not None and v not in choices:
+                ax = self.grid.axes[k]
+                raise ValueError(f"argument 'states': column {k} (axis '{ax.name}') holds "
+                                 f"{v!r}, not one of its values {sorted(choices)}")
+            if op == 1:
+                v = a if v < a else (b if v > b else v)
+            elif op == 2 and not a <= v < a + b:
+                v = (v - a) % b + a
+                if v >= a + b:
+                    v -= b
+            out.append(v)
+        return out
+
+    def from_list(self, vals: list) -> list[float]:
+        """:meth:`tt_values` of the ``tolist()`` of a float array, checked: ``n`` finite
+        values, else ``ValueError`` naming the argument."""
+        if len(vals) != self.n:
+            raise ValueError(f"argument 'state': expected {self.n} finite numbers, got {vals}")
+        t = sum(vals)
+        if t - t != 0.0 and not all(math.isfinite(v) for v in vals):  # inf or NaN in the sum
+            raise ValueError(f"argument 'state': expected {self.n} finite numbers, got {vals}")
+        return self.tt_values(vals)
 
 
 def factored_wins(first_shape: tuple[int, ...], n_actions: int, dense_bytes: int) -> bool:

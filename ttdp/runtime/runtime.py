@@ -45,9 +45,16 @@ from ._actions import TTGOFallback, action_table, contract_actions, predict_seco
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
 from ._prune import PRUNE_MIN, Pruner, decide_search
-from ._single import AxisLookup, SinglePath, factored_actions, factored_wins, finite_floats
+from ._single import (
+    AxisLookup,
+    SinglePath,
+    StateFront,
+    factored_actions,
+    factored_wins,
+    finite_floats,
+)
 from .cost import choose
-from .projection import Projection, check_projection, project_array, project_batch, project_values
+from .projection import Projection, check_projection, project_array, project_batch
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT", "PRUNE_MIN"]
 
@@ -152,7 +159,7 @@ class PolicyRuntime:
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
         # discrete state axes accept only their own values (no snapping to the nearest)
         self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
-        self._choices = {k: set(float(v) for v in state_grid.axes[k].nodes) for k in self._discrete}
+        self._front = StateFront(state_grid, self.projection, self.state_order)
         self._choice_arrays = {k: np.asarray(state_grid.axes[k].nodes, dtype=np.float64)
                                for k in self._discrete}
 
@@ -294,17 +301,8 @@ class PolicyRuntime:
         if self.method != "exact" or self.admissible is not None:
             t = torch.as_tensor(finite_floats(state, self.n_state), dtype=dtype)
             return self.act_batch(t.unsqueeze(0))[0].numpy()
-        vals = finite_floats(state, self.n_state)
-        for k in self._discrete:
-            if vals[k] not in self._choices[k]:
-                raise ValueError(
-                    f"argument 'states': column {k} (axis '{self.state_grid.axes[k].name}') "
-                    f"holds {vals[k]!r}, not one of its values {sorted(self._choices[k])}"
-                )
-        x = project_values(self.projection, vals)
-        sp = self._single_path(dtype)
-        p = sp.best([x[i] for i in self.state_order])
-        return sp.table[p].copy()
+        sp = self._single.get(dtype) or self._single_path(dtype)
+        return sp.table[sp.best(self._front.tt_values(finite_floats(state, self.n_state)))].copy()
 
     def act_batch(self, states: torch.Tensor) -> torch.Tensor:
         """Actions for a batch of states.
@@ -388,8 +386,13 @@ class PolicyRuntime:
             ``states``) for tensor input, else a NumPy array.
         """
         if isinstance(states, torch.Tensor):
-            if (states.ndim == 1 and states.device.type == "cpu" and self.method == "exact"
-                    and self.admissible is None):
+            scalar = self.method == "exact" and self.admissible is None
+            if (scalar and states.ndim == 1 and states.device.type == "cpu"
+                    and (states.dtype == torch.float64 or states.dtype == torch.float32)):
+                sp = self._single.get(states.dtype) or self._single_path(states.dtype)
+                x = self._front.from_list(states.tolist())
+                return torch.from_numpy(sp.table[sp.best(x)].copy())
+            if states.ndim == 1 and states.device.type == "cpu" and scalar:
                 check_tensor("states", states, (self.n_state,), floating=True)
                 out = torch.from_numpy(self.act_one(states.tolist(), states.dtype))
                 return out if out.dtype == states.dtype else out.to(states.dtype)
@@ -397,6 +400,11 @@ class PolicyRuntime:
                 return self.act_batch(states.unsqueeze(0))[0]
             return self.act_batch(states)
         arr = np.asarray(states)
+        if (arr.ndim == 1 and self.method == "exact" and self.admissible is None
+                and (arr.dtype == np.float64 or arr.dtype == np.float32)):
+            dtype = torch.float64 if arr.dtype == np.float64 else torch.float32
+            sp = self._single.get(dtype) or self._single_path(dtype)
+            return sp.table[sp.best(self._front.from_list(arr.tolist()))].copy()
         if arr.dtype != np.float32:
             arr = arr.astype(np.float64)
         dtype = torch.float32 if arr.dtype == np.float32 else torch.float64
