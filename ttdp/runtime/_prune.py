@@ -58,6 +58,9 @@ RANKS = (8, 16, 24, 32)
 PRUNE_MIN = 2**17
 #: Seeded sample states of the cost model.
 N_SAMPLES = 64
+# take() with out= and its default mode 'raise' copies through a buffer: 'clip' writes
+# directly, about 2x faster (the indices are in range by construction)
+_CLIP = "clip"
 # relative slack on norms computed in float64 (their own rounding is ~1e-15)
 _SLACK = 1e-12
 
@@ -231,7 +234,7 @@ class Pruner:
             return self._final(self.row_of[g0], s0, v, tol, delta)
         if ns > self.rbuf.shape[0]:
             self._blocks(max(ns, 2 * self.rbuf.shape[0]))
-        rb = t.rows32.take(sel, 0, out=self.rbuf[:ns])
+        rb = t.rows32.take(sel, 0, self.rbuf[:ns], _CLIP)
         ua = np.dot(rb.reshape(ns * b, k + 1), self.zr32, out=self.uabuf[: ns * b])
         keep = np.flatnonzero(ua >= lo - self.slack_r * nv)
         rows = self.row_of.take(sel, 0).ravel().take(keep)
@@ -239,7 +242,7 @@ class Pruner:
         self.last = (ns, nr)
         if nr > self.cbuf.shape[0]:
             self._cands(max(nr, 2 * self.cbuf.shape[0]))
-        cand = self.m32.take(rows, 0, out=self.cbuf[:nr])
+        cand = self.m32.take(rows, 0, self.cbuf[:nr], _CLIP)
         return self._final(rows, np.dot(cand, v32, out=self.sbuf[:nr]), v, tol, delta)
 
     def _final(self, rows: np.ndarray, s: np.ndarray, v: np.ndarray, tol: float,

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from ..tt.grid import Axis, Grid
-from ._prune import Pruner
+from ._prune import _CLIP, Pruner
 from .projection import Projection
 
 __all__ = ["AxisLookup", "SinglePath", "StateFront", "LEFT_BUDGET", "factored_wins",
@@ -118,16 +118,17 @@ class SinglePath:
             the pruner (exact too) a few percent on a smooth one.
         action_table: ``(P, m)`` action values (natural order) of each flat action index.
         dtype: NumPy dtype of the arithmetic (float64 or float32).
-        left_budget: most elements of the leading-axes table (:data:`LEFT_BUDGET`).
+        left_budget: most elements of the leading-axes table (default :data:`LEFT_BUDGET`).
     """
 
     def __init__(self, cores: list[np.ndarray], lookups: list[AxisLookup],
                  action_matrix: np.ndarray | tuple[np.ndarray, np.ndarray] | Pruner,
                  action_table: np.ndarray, dtype: np.dtype = np.float64,
-                 left_budget: int = LEFT_BUDGET) -> None:
+                 left_budget: int | None = None) -> None:
         dt = np.dtype(dtype)
         self.lookups = lookups
-        k = self.n_left = left_axes([c.shape for c in cores], left_budget)
+        budget = LEFT_BUDGET if left_budget is None else left_budget
+        k = self.n_left = left_axes([c.shape for c in cores], budget)
         left = cores[0][0]  # (n_1, r_1)
         for c in cores[1:k]:
             left = (left @ c.reshape(c.shape[0], -1)).reshape(-1, c.shape[2])
@@ -181,14 +182,14 @@ class SinglePath:
             if wj == 0.0:
                 j1, wj = j0, 0.5
             a, b = i0 * s, i1 * s
-            c = self.left.take((a + j0, a + j1, b + j0, b + j1), 0, out=self.c4)
+            c = self.left.take((a + j0, a + j1, b + j0, b + j1), 0, self.c4, _CLIP)
             w4, om, omj = self.w4, 1.0 - w, 1.0 - wj
             w4[0], w4[1], w4[2], w4[3] = om * omj, om * wj, w * omj, w * wj
             v = np.dot(w4, c, out=self.v0)
         elif w == 0.0:
             v = self.left[i0]
         else:
-            c = self.left.take((i0, i1), 0, out=self.c2)
+            c = self.left.take((i0, i1), 0, self.c2, _CLIP)
             w2 = self.w2
             w2[0], w2[1] = 1.0 - w, w
             v = np.dot(w2, c, out=self.v0)
