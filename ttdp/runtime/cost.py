@@ -98,10 +98,12 @@ def predict_pruned(n_blocks: int, block: int, k: int, r: int, kept_blocks: float
         n_blocks, block: number of action blocks and actions per block.
         k, r: basis rank and state-vector length.
         kept_blocks, candidates: blocks kept and actions scored exactly (means).
-        itemsize: 8 or 4, the dtype of the exact scores (the bounds are float64).
+        itemsize: 8 or 4, the call's dtype (bounds and screening scores are float32 in both;
+            float64 re-scores only the near-best, not counted).
     """
-    stream = 8 * (n_blocks * (2 * k + 1) + 2 * k * r)
-    gather = 8 * kept_blocks * block * (k + 1) + itemsize * r * (block + candidates)
+    # the bound tables and the candidates' screening scores are float32 (Pruner.best)
+    stream = 4 * n_blocks * (2 * k + 1) + 8 * k * r
+    gather = 4 * kept_blocks * block * (k + 1) + 4 * r * (block + candidates)
     return T_PRUNE + stream / BW_STREAM + gather / BW_GATHER + candidates * T_ROW
 
 
