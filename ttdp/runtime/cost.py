@@ -17,11 +17,12 @@ measurements, for the ``quick`` policy and the paper-size one):
 - exact, one state, pruned (:mod:`ttdp.runtime._prune`): for the action side,
   ``T_PRUNE + B_b / BW_STREAM + (B_k + B_c) / BW_GATHER + C * T_ROW``, ``B_b`` the bytes of the
   block bounds, ``B_k`` those of the kept blocks' rows, ``B_c`` those of the ``C`` candidates'
-  columns (counted on sample states), against ``B_a / BW_FULL`` for the full product (``B_a``
-  the bytes of the action-side matrix or its factored form; fitted to the one-state path's
-  action side on the paper grid, dense and factored, where ``BW`` alone predicts it about 2x
-  too fast); the one-state path prunes when that is predicted at most :data:`PRUNE_WIN` times
-  the full product.
+  columns (counted on sample states; bounds and screening scores are float32), against
+  ``B_a / BW_FULL`` for the full product (``B_a`` the bytes of the action-side matrix or its
+  factored form; ``BW_FULL_L2`` when they fit :data:`L2_BYTES`), fitted to the one-state
+  path's action side measured alone on the paper grid (ranks 20-100, smooth and random TTs,
+  both dtypes); the one-state path prunes when that is predicted at most :data:`PRUNE_WIN`
+  times the full product.
 
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
@@ -41,10 +42,12 @@ RATE = 6e10  # itemsize x multiply-adds / s of the batch path, slice traffic inc
 T_TTGO = 1.0e-3  # s: fixed cost of one TTGO call
 T_TTGO_STATE = 20e-6  # s: per state in a TTGO batch
 RATE_TTGO_ONE, RATE_GEMM = 8e9, 4e10  # multiply-adds / s
-T_PRUNE = 10e-6  # s: fixed cost of the pruned search (about 30 small NumPy calls)
-BW_STREAM, BW_GATHER = 3e10, 1e10  # bytes/s: its contiguous reads, its gathered rows
+T_PRUNE = 15e-6  # s: fixed cost of the pruned search (about 25 small NumPy calls)
+BW_STREAM, BW_GATHER = 3e10, 6e9  # bytes/s: its contiguous reads, its gathered rows
 T_ROW = 5e-8  # s: per candidate scored exactly (the row gather)
-BW_FULL = 1.4e10  # bytes/s: the one-state path's full product (dense or factored)
+# bytes/s: the one-state path's full product (dense or factored), from memory / from L2
+BW_FULL, BW_FULL_L2 = 1.6e10, 3.5e10
+L2_BYTES = 2**21  # per-core L2 of the benchmark machine
 PRUNE_WIN = 0.75  # prune when predicted at most this share of the full product
 
 
@@ -109,4 +112,5 @@ def predict_pruned(n_blocks: int, block: int, k: int, r: int, kept_blocks: float
 
 def predict_full_action(elements: int, itemsize: int) -> float:
     """Predicted seconds of the one-state path's full action side reading ``elements``."""
-    return itemsize * elements / BW_FULL
+    b = itemsize * elements
+    return b / (BW_FULL_L2 if b <= L2_BYTES else BW_FULL)
