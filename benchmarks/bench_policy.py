@@ -296,6 +296,57 @@ def _agreement(full: PolicyRuntime, x: torch.Tensor, a: np.ndarray, b: np.ndarra
     return f"{len(diff)} differ, score gap <= {gap.max():.1e}"
 
 
+def one_state_rows(name: str, rt: PolicyRuntime, calls: int, blocks: int = 10) -> list[str]:
+    """One-state latency of the previous one-state path (``_one_state_before.py``) and the
+    current one, float64 and float32: one state repeated (the main table's) and ``calls``
+    different random states in turn; each cell ``calls`` calls, the two versions interleaved
+    in ``blocks`` blocks so that both see the same load. Also checks that both give the same
+    actions on those states."""
+    from _one_state_before import before_act, before_path
+
+    x = states(calls, seed=1)
+    out = []
+    for dtype in (torch.float64, torch.float32):
+        rows = [r for r in x.to(dtype).numpy()]
+        old = before_path(rt, dtype)
+        fns = {"before": lambda s, old=old: before_act(rt, old, s), "now": rt.act}
+        same = all(np.array_equal(fns["before"](r), fns["now"](r)) for r in rows[:2000])
+        cells = {}
+        for mode in ("repeated", "different"):
+            args = [rows[0]] * calls if mode == "repeated" else rows
+            ts = {k: [] for k in fns}
+            step = calls // blocks
+            for b in range(blocks):
+                chunk = args[b * step : (b + 1) * step]
+                order = ("before", "now") if b % 2 == 0 else ("now", "before")
+                for k in order:
+                    f = fns[k]
+                    for a in chunk[:20]:
+                        f(a)
+                    t = np.empty(len(chunk))
+                    for i, a in enumerate(chunk):
+                        t0 = time.perf_counter()
+                        f(a)
+                        t[i] = time.perf_counter() - t0
+                    ts[k].append(t)
+            for k in fns:
+                t = np.concatenate(ts[k])
+                cells[(k, mode)] = (np.median(t), np.percentile(t, 99))
+        for k in fns:
+            c = [cells[(k, m)] for m in ("repeated", "different")]
+            out.append(f"| {name} | {str(dtype)[6:]} | {k} | {1e6 * c[0][0]:.1f} | "
+                       f"{1e6 * c[0][1]:.1f} | {1e6 * c[1][0]:.1f} | {1e6 * c[1][1]:.1f} | "
+                       + ("same actions on 2,000 states" if same and k == "now" else
+                          "" if same else "**actions differ**") + " |")
+        print(f"  one-state before/now {name} {dtype}: done", file=sys.stderr, flush=True)
+    return out
+
+
+ONE_STATE_HEAD = ["| policy | dtype | one-state path | repeated state, median (us) | p99 (us) | "
+                  "different states, median (us) | p99 (us) | |",
+                  "|---|---|---|---:|---:|---:|---:|---|"]
+
+
 def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> list[str]:
     """The real paper-grid policy: its runtime against brute force, and the search table."""
     proj = projection_spec(PAPER)
@@ -400,6 +451,36 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
     return lines
 
 
+def _where() -> str:
+    """The process's CPU affinity and niceness (a pinned or reniced run says so)."""
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    return f"CPUs {cpus}, nice {os.nice(0)}"
+
+
+def one_state_table(a, policy_file: Path) -> list[str]:
+    """The one-state before / now table of the README policy (from its exported file) and,
+    with ``--paper``, of the synthetic paper-size policy and the real paper-grid ones."""
+    rts = [(f"`{a.run}`", PolicyRuntime.load(policy_file))]
+    if a.paper:
+        proj = projection_spec(PAPER)
+        rts.append(("synthetic paper-size, rank 100",
+                    PolicyRuntime.from_solution(paper_solution(), projection=proj)))
+        for ck in a.paper_checkpoints:
+            if Path(ck).is_file():
+                rt = PolicyRuntime.from_solution(Solution.load(ck), projection=proj)
+                rts.append((f"`{ck}` (rank {rt.rank} at the split, max "
+                            f"{max(rt.describe()['ranks'])})", rt))
+    lines = ["One state, the previous one-state path (*before*: "
+             "`benchmarks/_one_state_before.py`, the code of commit 87eff66) against the current "
+             f"one (*now*), in this run, interleaved in blocks of {a.calls // 10:,} calls; "
+             f"{a.calls:,} calls per cell (`act` on a NumPy state, with validation and "
+             "projection); *different states*: a new random state each call (the state's "
+             "slices and the candidates change: memory-bound):", "", *ONE_STATE_HEAD]
+    for name, rt in rts:
+        lines += one_state_rows(name, rt, a.calls)
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("run", help="a trained run directory (the README's quick run)")
@@ -412,6 +493,8 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=10_000, help="calls for the one-state timing")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--one-state-only", action="store_true",
+                    help="only the one-state before / now table (printed, never written)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     load0 = os.getloadavg()
@@ -422,6 +505,10 @@ def main() -> None:
         folder = Path(tmp)
         f = folder / "policy.ttdp"
         rep = export_run(a.run, f)
+        one = one_state_table(a, f)
+        if a.one_state_only:
+            print(_where(), "\n" + "\n".join(one))
+            return
         load_s = statistics.median(
             best_of(lambda: PolicyRuntime.load(f), 1) for _ in range(5))
         x0 = states(1000, seed=3)
@@ -438,6 +525,8 @@ def main() -> None:
                    f"{1e3 * load_s:.1f} ms (median of 5: read, verify, contract the action side); "
                    f"the tables of the one-state and batch paths are built on first use "
                    f"(+{1e3 * first_s:.0f} ms for both dtypes, the first calls included).")
+        out.append("")
+        out += one
         out.append("")
         out += bench_policy(f"`{run.preset.name}` policy ({a.run})", pol.solution,
                             run.preset.params, folder, a.calls)
@@ -479,7 +568,7 @@ def main() -> None:
             f"{' --evaluate' if a.evaluate else ''} --threads {a.threads}`: torch "
             f"{torch.__version__}, CPU ({platform.machine()}, {os.cpu_count()} cores), "
             f"{a.threads} thread(s), load average {load0[0]:.1f} before / {load1[0]:.1f} after "
-            f"(the machine is shared: compare rows of one run, not absolute numbers), "
+            f"(the machine is shared: compare rows of one run, not absolute numbers), {_where()}, "
             f"{time.perf_counter() - t_start:.0f} s in all. One-state timings are per call "
             f"({a.calls:,} calls; 1,000 for the two `Policy` rows); batch timings are the best "
             f"of 3-10 repetitions (1 for 100,000 states); ONNX gets batches above {ONNX_CHUNK:,} "

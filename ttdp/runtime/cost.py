@@ -47,7 +47,7 @@ BW_STREAM, BW_GATHER = 3e10, 6e9  # bytes/s: its contiguous reads, its gathered 
 T_ROW = 5e-8  # s: per candidate scored exactly (the row gather)
 # bytes/s: the one-state path's full product (dense or factored), from memory / from L2
 BW_FULL, BW_FULL_L2 = 1.6e10, 3.5e10
-L2_BYTES = 2**21  # per-core L2 of the benchmark machine
+L2_BYTES = 2**20  # half the per-core L2 of the benchmark machine (the state side shares it)
 PRUNE_WIN = 0.75  # prune when predicted at most this share of the full product
 
 
