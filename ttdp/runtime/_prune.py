@@ -184,10 +184,10 @@ class Pruner:
         # |float32 score - exact score| <= delta ||v||: the rounding of v and M to float32 and
         # of an r-term sum (Cauchy-Schwarz on |v| . |M_a|)
         self.delta_per_norm = (t.r + 4) * u32 * t.mmax * 1.01 if self.screen else 0.0
-        # float32 bound GEMVs: the rounding of the tables, of [z, rho, |z|] (entries <= ||v||)
-        # and of the sums
-        self.slack_b = (2 * k + 6) * u32 * t.scale_b * 1.01
-        self.slack_r = (k + 5) * u32 * t.scale_r * 1.01
+        # float32 bound GEMVs: the rounding of the tables, of [z, rho, |z|] (entries <= ||v||),
+        # of the sums and of the threshold to float32 (|lo| <= scale ||v||)
+        self.slack_b = (2 * k + 8) * u32 * t.scale_b * 1.01
+        self.slack_r = (k + 7) * u32 * t.scale_r * 1.01
         self.last = (0, 0)  # (blocks kept, candidates scored) of the latest call
 
     def _blocks(self, n: int) -> None:
@@ -253,9 +253,9 @@ class Pruner:
         if not self.screen:
             return self._pick(rows, s, v, tol)
         i = int(s.argmax())
-        # rounded down, so the float32 comparison keeps every candidate
-        thr = np.nextafter(np.float32(float(s[i]) - 2.0 * delta), np.float32(-np.inf))
-        near = np.flatnonzero(s >= thr)
+        top = float(s[i])
+        # less one float32 ulp of top: the comparison rounds the threshold to float32
+        near = np.flatnonzero(s >= top - 2.0 * delta - abs(top) * 2.0**-22)
         if len(near) == 1:
             return int(self.flat_ids[rows[i]])
         rows = rows.take(near)

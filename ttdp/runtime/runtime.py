@@ -385,29 +385,24 @@ class PolicyRuntime:
             ``(m,)`` or ``(N, m)`` actions in natural order: a tensor (dtype and device of
             ``states``) for tensor input, else a NumPy array.
         """
+        scalar = self.method == "exact" and self.admissible is None
         if isinstance(states, torch.Tensor):
-            scalar = self.method == "exact" and self.admissible is None
-            if (scalar and states.ndim == 1 and states.device.type == "cpu"
-                    and (states.dtype == torch.float64 or states.dtype == torch.float32)):
+            if states.ndim != 1 or states.device.type != "cpu" or not scalar:
+                return (self.act_batch(states.unsqueeze(0))[0] if states.ndim == 1
+                        else self.act_batch(states))
+            if states.dtype == torch.float64 or states.dtype == torch.float32:
                 sp = self._single.get(states.dtype) or self._single_path(states.dtype)
                 x = self._front.from_list(states.tolist())
                 return torch.from_numpy(sp.table[sp.best(x)].copy())
-            if states.ndim == 1 and states.device.type == "cpu" and scalar:
-                check_tensor("states", states, (self.n_state,), floating=True)
-                out = torch.from_numpy(self.act_one(states.tolist(), states.dtype))
-                return out if out.dtype == states.dtype else out.to(states.dtype)
-            if states.ndim == 1:
-                return self.act_batch(states.unsqueeze(0))[0]
-            return self.act_batch(states)
+            check_tensor("states", states, (self.n_state,), floating=True)
+            return torch.from_numpy(self.act_one(states.tolist())).to(states.dtype)
         arr = np.asarray(states)
-        if (arr.ndim == 1 and self.method == "exact" and self.admissible is None
-                and (arr.dtype == np.float64 or arr.dtype == np.float32)):
-            dtype = torch.float64 if arr.dtype == np.float64 else torch.float32
-            sp = self._single.get(dtype) or self._single_path(dtype)
-            return sp.table[sp.best(self._front.from_list(arr.tolist()))].copy()
-        if arr.dtype != np.float32:
+        if arr.dtype != np.float32 and arr.dtype != np.float64:
             arr = arr.astype(np.float64)
         dtype = torch.float32 if arr.dtype == np.float32 else torch.float64
+        if arr.ndim == 1 and scalar:
+            sp = self._single.get(dtype) or self._single_path(dtype)
+            return sp.table[sp.best(self._front.from_list(arr.tolist()))].copy()
         if arr.ndim == 1 and self.admissible is None:
             return self.act_one(arr.tolist(), dtype)
         if arr.ndim == 1:
