@@ -13,7 +13,8 @@ is close to a low-rank matrix and neighbouring columns are close. So, once per p
   block ``g`` the midpoint ``c_g`` and the half-range ``h_g`` of ``W`` over its actions, and the
   largest residual norm.
 
-A call with state vector ``v``: ``z = U^T v``, ``rho = ||v - U z||``. As
+A call with state vector ``v``: ``z = U^T v``, ``rho = ||v - U z||`` (bounded from
+``||v||^2 - ||z||^2`` with a slack for its rounding). As
 ``v . M_a = z . W_a + (v - U z) . (M_a - U W_a)`` (up to the rounding of ``U``'s orthogonality,
 ``gmax`` below),
 
@@ -23,9 +24,11 @@ A call with state vector ``v``: ``z = U^T v``, ``rho = ||v - U z||``. As
 The exact scores of the block with the highest bound give a lower bound ``L`` of the maximum;
 the blocks whose bound is below ``L`` are dropped, then the actions of the other blocks whose
 own bound is below ``L``; the remaining candidates are scored exactly (rows of ``M`` in the
-call's dtype). The bounds are computed in float64 and compared with a margin that covers the
-rounding of ``L`` (an ``r``-term dot product in the call's dtype) and of the bounds, so every
-action that can be the maximum stays a candidate: the answer is the argmax over the whole grid
+call's dtype; in float64 screened in float32 first, then only those within the float32 error
+bound of the best re-scored in float64). ``z`` and ``rho`` are float64, the two bound GEMVs
+float32 (half the bytes), and every comparison has a margin that covers the rounding of ``L``
+(an ``r``-term dot product), of the float32 tables, sums and thresholds, so every action that
+can be the maximum stays a candidate: the answer is the argmax over the whole grid
 (the first maximal action on ties, as :func:`numpy.argmax`; actions whose scores differ only
 by round-off may be resolved differently, as with any other summation order).
 

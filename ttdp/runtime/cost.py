@@ -15,14 +15,14 @@ measurements, for the ``quick`` policy and the paper-size one):
   for a batch, ``MACs_a`` the action-side products of one beam step.
 
 - exact, one state, pruned (:mod:`ttdp.runtime._prune`): for the action side,
-  ``T_PRUNE + B_b / BW_STREAM + (B_k + B_c) / BW_GATHER + C * T_ROW``, ``B_b`` the bytes of the
+  ``T_PRUNE + B_b / BW_STREAM + (B_k + B_c) / BW_GATHER``, ``B_b`` the bytes of the
   block bounds, ``B_k`` those of the kept blocks' rows, ``B_c`` those of the ``C`` candidates'
   columns (counted on sample states; bounds and screening scores are float32), against
   ``B_a / BW_FULL`` for the full product (``B_a`` the bytes of the action-side matrix or its
   factored form; ``BW_FULL_L2`` when they fit :data:`L2_BYTES`), fitted to the one-state
-  path's action side measured alone on the paper grid (ranks 20-100, smooth and random TTs,
-  both dtypes); the one-state path prunes when that is predicted at most :data:`PRUNE_WIN`
-  times the full product.
+  path's action side measured alone on the paper grid (ranks 20-102, smooth and random TTs,
+  both dtypes, a new state per call); the one-state path prunes when that is predicted at
+  most :data:`PRUNE_WIN` times the full product.
 
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
@@ -42,13 +42,15 @@ RATE = 6e10  # itemsize x multiply-adds / s of the batch path, slice traffic inc
 T_TTGO = 1.0e-3  # s: fixed cost of one TTGO call
 T_TTGO_STATE = 20e-6  # s: per state in a TTGO batch
 RATE_TTGO_ONE, RATE_GEMM = 8e9, 4e10  # multiply-adds / s
-T_PRUNE = 15e-6  # s: fixed cost of the pruned search (about 25 small NumPy calls)
-BW_STREAM, BW_GATHER = 3e10, 6e9  # bytes/s: its contiguous reads, its gathered rows
-T_ROW = 5e-8  # s: per candidate scored exactly (the row gather)
+T_PRUNE = 14e-6  # s: fixed cost of the pruned search (about 25 small NumPy calls)
+# bytes/s: its contiguous reads, its gathered rows (the candidates' gathers included)
+BW_STREAM, BW_GATHER = 3e10, 5.8e9
 # bytes/s: the one-state path's full product (dense or factored), from memory / from L2
-BW_FULL, BW_FULL_L2 = 1.6e10, 3.5e10
+BW_FULL, BW_FULL_L2 = 1.8e10, 3.5e10
 L2_BYTES = 2**20  # half the per-core L2 of the benchmark machine (the state side shares it)
-PRUNE_WIN = 0.75  # prune when predicted at most this share of the full product
+# prune when predicted at most this share of the full product (the pruned search's time
+# varies more from state to state)
+PRUNE_WIN = 0.9
 
 
 def _action_macs(ranks: Sequence[int], shape: Sequence[int], ns: int) -> int:
@@ -107,7 +109,7 @@ def predict_pruned(n_blocks: int, block: int, k: int, r: int, kept_blocks: float
     # the bound tables and the candidates' screening scores are float32 (Pruner.best)
     stream = 4 * n_blocks * (2 * k + 1) + 8 * k * r
     gather = 4 * kept_blocks * block * (k + 1) + 4 * r * (block + candidates)
-    return T_PRUNE + stream / BW_STREAM + gather / BW_GATHER + candidates * T_ROW
+    return T_PRUNE + stream / BW_STREAM + gather / BW_GATHER
 
 
 def predict_full_action(elements: int, itemsize: int) -> float:

@@ -27,7 +27,9 @@ argmax). It is taken when the action-side matrix holds at least
 :data:`~ttdp.runtime._prune.PRUNE_MIN` elements and the cost model, fed with the pruner's counts
 on seeded sample states, predicts it at most :data:`~ttdp.runtime.cost.PRUNE_WIN` times the full
 product; ``search="pruned"`` or ``"full"`` forces either. :meth:`search_plan` (and
-:meth:`describe`) say which is used, and why.
+:meth:`describe`) say which is used, and why. The one-state path itself
+(:mod:`ttdp.runtime._single`: a leading two-axis table, one GEMV per further axis) is what
+``act`` runs for one CPU state, without torch.
 """
 
 from __future__ import annotations
