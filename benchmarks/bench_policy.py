@@ -30,7 +30,12 @@ enumeration of ``ttdp/runtime/_prune.py``, for one state repeated and for 10,000
 states) and its actions against brute force. Every policy of the action-grid size where the
 pruning is considered gets that one-state search table. ``--evaluate``
 times the README's evaluation (1,000 episodes, ``--set full``) with ``Policy.act`` and with the
-runtime. Writes the ``## Policy runtime`` section of ``benchmarks/RESULTS.md``.
+runtime. Writes the ``## Policy runtime`` section of ``benchmarks/RESULTS.md``. Its first table
+compares the one-state path with the previous one (``_one_state_before.py``) in the same run;
+``--one-state-only`` runs that table alone into ``## Policy runtime: one state, own core``,
+meant for ``taskset -c 1 chrt -f 1 python benchmarks/bench_policy.py ... --one-state-only``
+(a real-time scheduler on one pinned CPU: on the shared machine the p99 of a plain run is the
+other processes' time slices, about 4 ms).
 
 NumPy's BLAS (OpenBLAS) reads its thread count when it is imported, so the script sets
 ``OPENBLAS_NUM_THREADS`` to ``--threads`` before importing it (unless already set).
@@ -73,6 +78,7 @@ from ttdp.systems.pusher_slider import (  # noqa: E402
 from ttdp.tt import TT  # noqa: E402
 
 SECTION = "## Policy runtime"
+SECTION_ONE = "## Policy runtime: one state, own core"
 BATCHES = (1, 100, 1000, 100_000)
 ONNX_CHUNK = 10_000
 
@@ -453,8 +459,13 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
 
 def _where() -> str:
     """The process's CPU affinity and niceness (a pinned or reniced run says so)."""
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    return f"CPUs {cpus}, nice {os.nice(0)}"
+    if not hasattr(os, "sched_getaffinity"):
+        return f"nice {os.nice(0)}"
+    pol = {os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_FIFO: "SCHED_FIFO",
+           os.SCHED_RR: "SCHED_RR"}.get(os.sched_getscheduler(0), "other")
+    prio = os.sched_getparam(0).sched_priority
+    return (f"CPUs {sorted(os.sched_getaffinity(0))}, nice {os.nice(0)}, scheduler {pol}"
+            + (f" priority {prio}" if prio else ""))
 
 
 def one_state_table(a, policy_file: Path) -> list[str]:
@@ -494,7 +505,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--one-state-only", action="store_true",
-                    help="only the one-state before / now table (printed, never written)")
+                    help=f"only the one-state before / now table (written to {SECTION_ONE!r}; "
+                         "meant for a pinned, real-time run: taskset -c 1 chrt -f 1 ...)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     load0 = os.getloadavg()
@@ -507,7 +519,18 @@ def main() -> None:
         rep = export_run(a.run, f)
         one = one_state_table(a, f)
         if a.one_state_only:
-            print(_where(), "\n" + "\n".join(one))
+            load1 = os.getloadavg()
+            text = "\n".join([
+                f"`python benchmarks/bench_policy.py {a.run}{' --paper' if a.paper else ''} "
+                f"--one-state-only --threads {a.threads}`: the one-state table alone, {_where()}, "
+                f"load average {load0[0]:.1f} before / {load1[0]:.1f} after, "
+                f"{time.perf_counter() - t_start:.0f} s in all (a real-time scheduler keeps the "
+                "other processes of the shared machine off this CPU while the run lasts: the "
+                "p99 of a control loop that has its core; the section above is a plain run).",
+                "", *one])
+            print(text)
+            if not a.no_write:
+                write_section(SECTION_ONE, text)
             return
         load_s = statistics.median(
             best_of(lambda: PolicyRuntime.load(f), 1) for _ in range(5))
