@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from ..tt.grid import Axis, Grid
-from ._prune import _CLIP, Pruner
+from ._prune import Pruner
 from .projection import Projection
 
 __all__ = ["AxisLookup", "SinglePath", "StateFront", "LEFT_BUDGET", "factored_wins",
@@ -41,6 +41,8 @@ __all__ = ["AxisLookup", "SinglePath", "StateFront", "LEFT_BUDGET", "factored_wi
 #: grid's first two axes at rank 135: 5.5 M).
 LEFT_BUDGET = 2**23
 _MAX_LEFT = 2
+# take() into a buffer in mode 'clip' writes directly ('raise' copies through a temporary)
+_CLIP = "clip"
 
 
 class AxisLookup:
