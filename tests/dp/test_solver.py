@@ -286,3 +286,29 @@ def test_value_smoothing_filters_the_value_cross_result():
     torch.testing.assert_close(twice.values_on_grid(), ref2, rtol=1e-10, atol=1e-12)
     with pytest.raises(ValueError, match="value_smoothing"):
         SolverConfig(value_smoothing="y")
+
+
+def test_stop_on_inaccurate_keeps_the_iterate_before_a_failed_cross():
+    """An advantage cross held at rank 2 cannot reach eps 1e-6: with stop_on_inaccurate the
+    solve stops before accepting that iteration and returns the previous iterate (here the
+    initial V^0 = 0 and A^0 = the reward's cross); without it, it warns and goes on."""
+    from ttdp.dp import SolveStop
+    from ttdp.dp.solver import CrossAccuracyWarning
+    from ttdp.systems import point_mass
+    from ttdp.tt.ops import full
+
+    prob = point_mass.make_problem("tiny")
+    _, _, done, _ = tiny_solutions("point_mass")
+    cfg = done.config.replace(max_iterations=3, advantage={"eps": 1e-6, "max_rank": 2})
+    with pytest.warns(CrossAccuracyWarning, match="stopping with iteration 0"):
+        guarded = solve(prob, cfg.replace(stop_on_inaccurate=True))
+    assert guarded.stop_reason == SolveStop.INACCURATE
+    assert guarded.iterations == 0 and guarded.history == []
+    assert float(full(guarded.V).abs().max()) == 0.0
+    a0 = solve(prob, cfg.replace(max_iterations=0)).A
+    torch.testing.assert_close(full(guarded.A), full(a0))
+    with pytest.warns(CrossAccuracyWarning):
+        plain = solve(prob, cfg)
+    assert plain.iterations == 3 and plain.stop_reason == SolveStop.MAX_ITERATIONS
+    with pytest.raises(TypeError, match="stop_on_inaccurate"):
+        SolverConfig(stop_on_inaccurate=1)

@@ -40,6 +40,7 @@ class SolveStop(str, Enum):
     CONVERGED = "converged"  # delta <= delta_max
     MAX_ITERATIONS = "max_iterations"
     CALLBACK = "callback"  # the progress callback returned True
+    INACCURATE = "inaccurate"  # a cross ended far above its eps; the previous iterate is kept
 
 
 @dataclass(frozen=True)

@@ -263,8 +263,22 @@ def solve(
         if k >= cfg.max_iterations:
             stop = SolveStop.MAX_ITERATIONS
             break
+        rng_before = rng.get_state()
+        v_new, a_new, rec = _iteration(ctx, v, a, k + 1, rng)
+        if cfg.stop_on_inaccurate and _inaccurate(cfg, rec):
+            # Keep iteration k (and the RNG state after it, so a resume repeats k + 1);
+            # the failed record is reported through the warning, not kept in the history.
+            rng.set_state(rng_before)
+            stop = SolveStop.INACCURATE
+            warnings.warn(
+                f"iteration {k + 1}: a cross ended far above its eps (value error "
+                f"{rec.cross_error_v:.2e}, advantage error {rec.cross_error_a:.2e}, ranks "
+                f"{max(rec.ranks_v)} / {max(rec.ranks_a)}); stopping with iteration {k}'s "
+                "solution (stop_on_inaccurate)", CrossAccuracyWarning, stacklevel=2,
+            )
+            break
         k += 1
-        v, a, rec = _iteration(ctx, v, a, k, rng)
+        v, a = v_new, a_new
         history.append(rec)
         _check_accuracy(cfg, history, warned, final=False)
         if checkpoint is not None:
@@ -283,6 +297,12 @@ def solve(
         V=v, A=a, problem=problem.identity(), fingerprint=problem.fingerprint, config=cfg,
         history=history, stop_reason=stop, iterations=k, rng_state=rng.get_state(),
     )
+
+
+def _inaccurate(cfg: SolverConfig, rec: IterationRecord) -> bool:
+    """A cross of this iteration ended above ``_ACCURACY_FACTOR`` x its eps (NaN: no cross)."""
+    return (rec.cross_error_v > _ACCURACY_FACTOR * cfg.value.eps
+            or rec.cross_error_a > _ACCURACY_FACTOR * cfg.advantage.eps)
 
 
 def _ckpt(problem, cfg, k, v, a, history, rng, stop) -> Checkpoint:

@@ -104,16 +104,17 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
         # the cold retry could not catch up; with the one-node-slice test the ~5 validation
         # points per node of the 200-node axes added pivots the functions did not need (V rank
         # 21 -> 46, A at its cap by iteration 19). Both are off here.
-        # The value cross's error alternates from node to node on the 200-node axes; a step
-        # moves a few nodes, so it does not cancel in V(f(s, a)) - V(s) and the advantage cross
-        # chased it until its rank hit the cap (iteration 16-18, then 0-49 % success). Smoothing
-        # V along the four fine axes removes it (docs/solver.md).
+        # The value cross's error alternates from node to node on the 200-node s_theta and p_y
+        # axes; a step moves a few nodes, so it does not cancel in V(f(s, a)) - V(s) and the
+        # advantage cross chased it until its rank hit the cap (iteration 16-18, then 0-49 %
+        # success). Two passes of the three-point filter on those axes remove it; one pass
+        # only delayed the growth, and filtering s_x, s_y as well did worse (docs/solver.md).
         solver=SolverConfig(
             value=CrossConfig(eps=1e-3, max_rank=100, max_sweeps=5, slice_factor=None),
             advantage=CrossConfig(eps=1e-3, max_rank=150, max_sweeps=8, slice_factor=None),
             n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=10**5,
-            value_smoothing=("s_x", "s_y", "s_theta", "p_y"),
+            value_smoothing=("s_theta", "s_theta", "p_y", "p_y"), stop_on_inaccurate=True,
         ),
         eval_every=5,
         eval_episodes=100,
