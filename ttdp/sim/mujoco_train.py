@@ -45,7 +45,8 @@ def _executor(kind: str, workers: int):
 def train_mujoco_forward(
     path: str | os.PathLike, preset_name: str = "quick_mujoco_f", *,
     table_path: str | os.PathLike | None = None, executor: str = "pool", workers: int = 2,
-    resume: bool = False, force: bool = False, log: Callable[[str], None] | None = None,
+    resume: bool = False, force: bool = False, max_iterations: int | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """Fill the MuJoCo table of a pushing preset's grid and train the preset on it.
 
@@ -58,6 +59,7 @@ def train_mujoco_forward(
         executor: where the table fill runs: ``"inprocess"``, ``"pool"`` or ``"ray"``.
         workers: workers of the pool or Ray executor.
         resume: continue from ``RUN/checkpoint.pt``. force: overwrite a run in ``path``.
+        max_iterations: override of the preset's solver setting (recorded in ``run.json``).
         log: progress lines (default: none).
 
     Returns:
@@ -87,6 +89,8 @@ def train_mujoco_forward(
     say = log or (lambda _msg: None)
     task = get_task("pusher")
     preset = task.preset(preset_name)
+    if max_iterations is not None:
+        preset = preset.with_solver(max_iterations=max_iterations)
     world = preset.world or preset.params
     p = Path(path)
     ckpt = p / CHECKPOINT_FILE
@@ -192,12 +196,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--force", action="store_true")
+    ap.add_argument("--max-iterations", type=int, default=None)
     a = ap.parse_args(argv)
     import torch
 
     torch.set_num_threads(a.threads)
     report = train_mujoco_forward(a.run, a.preset, table_path=a.table, executor=a.executor,
                                   workers=a.workers, resume=a.resume, force=a.force,
+                                  max_iterations=a.max_iterations,
                                   log=lambda m: print(m, flush=True))
     print(json.dumps(report["training"], indent=1))
     return 0
