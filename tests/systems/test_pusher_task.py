@@ -48,7 +48,7 @@ def test_problem_rejects_wrong_types() -> None:
 
 
 def test_presets_are_named_and_consistent() -> None:
-    assert set(TRAIN_PRESETS) == {"tiny", "quick", "paper", "quick_mujoco_fit"}
+    assert set(TRAIN_PRESETS) == {"tiny", "quick", "paper", "quick_mujoco_fit", "quick_mujoco_f"}
     paper = get_train_preset("paper")
     assert paper.grids.state.shape == (201, 201, 200, 8, 200, 4)
     assert paper.grids.action.shape == (50, 50, 4)
