@@ -144,8 +144,8 @@ def test_bad_input_is_refused():
 
 
 def test_training_driver_writes_a_run_that_ttdp_reads(tmp_path):
+    from ttdp.mujoco_train import train_mujoco_forward
     from ttdp.runs import RunError, load_policy
-    from ttdp.sim.mujoco_train import train_mujoco_forward
 
     run = tmp_path / "run"
     rep = train_mujoco_forward(run, "tiny", executor="inprocess", max_iterations=1)

@@ -139,8 +139,8 @@ def get_train_preset(name: str) -> PusherTrainPreset:
 
 # MuJoCo as the forward model (ttdp/sim/mujoco_invariant.py): the `quick` grids, discount and
 # solver, every backup's next state a MuJoCo step of the nominal world. `ttdp train` builds the
-# quasi-static problem of a preset; this one is trained by `python -m ttdp.sim.mujoco_train`.
+# quasi-static problem of a preset; this one is trained by `python -m ttdp.mujoco_train`.
 TRAIN_PRESETS["quick_mujoco_f"] = replace(
     TRAIN_PRESETS["quick"], name="quick_mujoco_f", world=PAPER,
-    description="quick with MuJoCo as f (train with python -m ttdp.sim.mujoco_train)",
+    description="quick with MuJoCo as f (train with python -m ttdp.mujoco_train)",
 )

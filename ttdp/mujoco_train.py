@@ -1,6 +1,6 @@
 """Train a pushing preset with MuJoCo itself as the forward model (``mujoco`` extra).
 
-``python -m ttdp.sim.mujoco_train RUN --preset quick_mujoco_f [--table FILE] [--workers 2]``
+``python -m ttdp.mujoco_train RUN --preset quick_mujoco_f [--table FILE] [--workers 2]``
 fills the memo of :class:`~ttdp.sim.mujoco_invariant.InvariantMujocoStep` for the preset's
 grid (every canonical MuJoCo step the backups can ask for, through a process pool), then runs
 the solver on the preset's problem with that step in place of the quasi-static model. The run
@@ -31,7 +31,7 @@ FORWARD_FILE = "mujoco_forward.json"
 
 
 def _executor(kind: str, workers: int):
-    from ..dp.executors import InProcessExecutor, PoolExecutor, RayExecutor
+    from .dp.executors import InProcessExecutor, PoolExecutor, RayExecutor
 
     if kind == "inprocess":
         return InProcessExecutor()
@@ -69,11 +69,11 @@ def train_mujoco_forward(
         ttdp.runs.RunError: ``path`` already holds a run (without ``resume`` / ``force``), or
             there is no checkpoint to resume.
     """
-    from .._io import atomic_write_text, remove_stale_temp_files
-    from .._run_history import EvaluationRecord, HistoryFile
-    from ..dp import solve
-    from ..dp.checkpoint import check_compatible, load_checkpoint
-    from ..run_dir import (
+    from ._io import atomic_write_text, remove_stale_temp_files
+    from ._run_history import EvaluationRecord, HistoryFile
+    from .dp import solve
+    from .dp.checkpoint import check_compatible, load_checkpoint
+    from .run_dir import (
         CHECKPOINT_FILE,
         HISTORY_FILE,
         RUN_FILE,
@@ -82,9 +82,14 @@ def train_mujoco_forward(
         policy_from_solution,
         run_json,
     )
-    from ..systems import get_task
-    from ..systems.rollout import evaluate_task
-    from .mujoco_invariant import CanonicalTable, InvariantMujocoStep, grid_keys, table_fingerprint
+    from .sim.mujoco_invariant import (
+        CanonicalTable,
+        InvariantMujocoStep,
+        grid_keys,
+        table_fingerprint,
+    )
+    from .systems import get_task
+    from .systems.rollout import evaluate_task
 
     say = log or (lambda _msg: None)
     task = get_task("pusher")
@@ -137,7 +142,7 @@ def train_mujoco_forward(
                 f"A {max(rec.ranks_a)}, {rec.total_seconds:.1f} s, hit rate "
                 f"{step.stats.hit_rate:.6f}")
             if every > 0 and rec.iteration % every == 0:
-                from ..dp import Solution
+                from .dp import Solution
 
                 t1 = time.perf_counter()
                 sol = Solution.load(ckpt)
@@ -179,14 +184,14 @@ def train_mujoco_forward(
 
 
 def _config():
-    from .mujoco_model import DEFAULT_CONFIG
+    from .sim.mujoco_model import DEFAULT_CONFIG
 
     return DEFAULT_CONFIG
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(prog="python -m ttdp.sim.mujoco_train",
+    ap = argparse.ArgumentParser(prog="python -m ttdp.mujoco_train",
                                  description="train a pushing preset with MuJoCo as f")
     ap.add_argument("run", help="run directory")
     ap.add_argument("--preset", default="quick_mujoco_f")
