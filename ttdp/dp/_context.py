@@ -43,6 +43,14 @@ class Context:
         for k in self.grid_s.shape:
             n_states *= k
         self.cacheable = cfg.cache_policy and n_states < MAX_CACHE_STATES
+        names = self.grid_s.names
+        for name in cfg.value_smoothing:
+            if name not in names:
+                raise ValueError(f"argument 'value_smoothing': '{name}' is not a state axis of "
+                                 f"problem '{problem.name}' (its axes: {', '.join(names)})")
+        # axis (TT order) -> filter passes: a name listed twice is filtered twice
+        self.smooth_axes = {names.index(n): cfg.value_smoothing.count(n)
+                            for n in dict.fromkeys(cfg.value_smoothing)}
 
     def model(
         self, s_tt: torch.Tensor, a_tt: torch.Tensor
