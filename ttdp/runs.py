@@ -153,7 +153,8 @@ def train(
 
     Raises:
         RunError: the directory holds another run (without ``resume``), or resume finds no
-            checkpoint, a corrupt one, or one of another preset or configuration.
+            checkpoint, a corrupt one, or one of another preset or configuration; or the
+            preset's ``forward`` is not the task's model (such presets have their own driver).
         ValueError: ``path`` is empty.
     """
     try:
@@ -166,6 +167,10 @@ def train(
                        f"{sorted(task.presets)}, got {key!r}")
     if not os.fspath(path).strip():
         raise ValueError("argument 'path': expected a run directory, got an empty path")
+    if getattr(preset, "forward", "model") != "model":
+        raise RunError(f"preset {key!r} trains with {preset.forward!r} as the transition "
+                       f"function, which this command does not run: use `python -m "
+                       f"ttdp.{preset.forward}_train RUN --preset {key}`")
     p = Path(path)
     ckpt = p / CHECKPOINT_FILE
     problem = task.make_problem(preset)

@@ -131,3 +131,14 @@ def test_bad_exits_and_margin_are_refused() -> None:
     with pytest.raises(ValueError, match="block_margin"):
         ps.make_grids("x", n_block=5, n_theta=4, n_px=2, n_py=3, n_vn=2, n_vt=3,
                       block_margin=-0.1)
+
+
+def test_train_refuses_a_preset_with_mujoco_as_f(tmp_path):
+    """`ttdp train` builds the quasi-static problem; a preset whose forward model is MuJoCo
+    must not silently train on it."""
+    from ttdp.runs import RunError, train
+    from ttdp.systems.pusher_slider.presets import TRAIN_PRESETS
+
+    with pytest.raises(RunError, match="ttdp.mujoco_train"):
+        train(tmp_path / "run", TRAIN_PRESETS["quick_mujoco_f"])
+    assert not (tmp_path / "run").exists()

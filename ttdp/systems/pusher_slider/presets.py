@@ -8,6 +8,7 @@ so the reward), the discount, the solver configuration and the periodic evaluati
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 from ...dp.config import SolverConfig
 from ...dp.problem import Problem, RewardScaling
@@ -35,6 +36,9 @@ class PusherTrainPreset:
         description: one line for ``--help`` and reports.
         world: the physical block and pusher that other simulators (MuJoCo) build, when they
             differ from the model the policy is trained on (``params``); ``None``: ``params``.
+        forward: the transition function of training: ``"model"`` (the quasi-static model,
+            what ``ttdp train`` runs) or ``"mujoco"`` (MuJoCo steps, trained by
+            ``python -m ttdp.mujoco_train``; ``ttdp train`` refuses it).
     """
 
     name: str
@@ -46,6 +50,7 @@ class PusherTrainPreset:
     eval_episodes: int
     description: str
     world: PusherSliderParams | None = None
+    forward: Literal["model", "mujoco"] = "model"
 
     def problem(self) -> Problem:
         """The :class:`~ttdp.dp.Problem` of this preset."""
@@ -147,6 +152,6 @@ def get_train_preset(name: str) -> PusherTrainPreset:
 # solver, every backup's next state a MuJoCo step of the nominal world. `ttdp train` builds the
 # quasi-static problem of a preset; this one is trained by `python -m ttdp.mujoco_train`.
 TRAIN_PRESETS["quick_mujoco_f"] = replace(
-    TRAIN_PRESETS["quick"], name="quick_mujoco_f", world=PAPER,
+    TRAIN_PRESETS["quick"], name="quick_mujoco_f", world=PAPER, forward="mujoco",
     description="quick with MuJoCo as f (train with python -m ttdp.mujoco_train)",
 )
