@@ -301,7 +301,7 @@ def test_stop_on_inaccurate_keeps_the_iterate_before_a_failed_cross():
     _, _, done, _ = tiny_solutions("point_mass")
     cfg = done.config.replace(max_iterations=3, advantage={"eps": 1e-6, "max_rank": 2})
     with pytest.warns(CrossAccuracyWarning, match="stopping with iteration 0"):
-        guarded = solve(prob, cfg.replace(stop_on_inaccurate=True))
+        guarded = solve(prob, cfg.replace(stop_on_inaccurate=2.0))
     assert guarded.stop_reason == SolveStop.INACCURATE
     assert guarded.iterations == 0 and guarded.history == []
     assert float(full(guarded.V).abs().max()) == 0.0
@@ -310,5 +310,6 @@ def test_stop_on_inaccurate_keeps_the_iterate_before_a_failed_cross():
     with pytest.warns(CrossAccuracyWarning):
         plain = solve(prob, cfg)
     assert plain.iterations == 3 and plain.stop_reason == SolveStop.MAX_ITERATIONS
-    with pytest.raises(TypeError, match="stop_on_inaccurate"):
-        SolverConfig(stop_on_inaccurate=1)
+    for bad in (True, 0.5, float("nan")):
+        with pytest.raises(ValueError, match="stop_on_inaccurate"):
+            SolverConfig(stop_on_inaccurate=bad)

@@ -86,11 +86,12 @@ class SolverConfig:
             advantage target ``R + gamma V(f(s, a)) - V(s)`` and the advantage cross then
             spends rank on it (see ``docs/solver.md``). A name given twice is filtered twice
             (the five-point binomial filter). Empty: no smoothing.
-        stop_on_inaccurate: stop as soon as an iteration's value or advantage cross ends with
-            a validation error above 10 x its eps (a rank cap or sweep limit reached before the
-            tolerance) and return the iterate before it, with stop reason ``inaccurate``: the
-            iterates built on such a cross drift (measured on the ``paper`` pushing preset
-            late in training, and on cart-pole at its rank caps). Off: warn and go on.
+        stop_on_inaccurate: a factor ``c >= 1``: stop as soon as an iteration's value or
+            advantage cross ends with a validation error above ``c`` x its eps (a rank cap or
+            sweep limit reached before the tolerance) and return the iterate before it, with
+            stop reason ``inaccurate``. The iterates built on such a cross drift: on the
+            ``paper`` pushing preset one advantage cross at 3.1 x eps took the policy from
+            100 % to 52 % success. ``None``: warn (above 10 x eps) and go on.
     """
 
     value: CrossConfig = _cross(eps=1e-3, max_rank=64, max_sweeps=10)
@@ -109,7 +110,7 @@ class SolverConfig:
     cache_policy: bool = True
     lookahead: int = 1
     value_smoothing: tuple[str, ...] = ()
-    stop_on_inaccurate: bool = False
+    stop_on_inaccurate: float | None = None
 
     def __post_init__(self) -> None:
         for name, cls in _PARTS.items():
@@ -154,9 +155,13 @@ class SolverConfig:
             raise ValueError(
                 f"argument 'reward_scaling': expected 'none' or 'dt', got {self.reward_scaling!r}"
             ) from None
-        for name in ("cache_policy", "stop_on_inaccurate"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"argument '{name}': expected a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.cache_policy, bool):
+            raise TypeError(f"argument 'cache_policy': expected a bool, got {self.cache_policy!r}")
+        c = self.stop_on_inaccurate
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float))
+                              or not math.isfinite(c) or c < 1):
+            raise ValueError("argument 'stop_on_inaccurate': expected None or a number >= 1, "
+                             f"got {c!r}")
 
     def cross_config(self, part: str, seed: int) -> CrossConfig:
         """The settings of one cross of ``part`` (``"value"`` or ``"advantage"``) with this run's

@@ -265,7 +265,7 @@ def solve(
             break
         rng_before = rng.get_state()
         v_new, a_new, rec = _iteration(ctx, v, a, k + 1, rng)
-        if cfg.stop_on_inaccurate and _inaccurate(cfg, rec):
+        if cfg.stop_on_inaccurate is not None and _inaccurate(cfg, rec):
             # Keep iteration k (and the RNG state after it, so a resume repeats k + 1);
             # the failed record is reported through the warning, not kept in the history.
             rng.set_state(rng_before)
@@ -274,7 +274,7 @@ def solve(
                 f"iteration {k + 1}: a cross ended far above its eps (value error "
                 f"{rec.cross_error_v:.2e}, advantage error {rec.cross_error_a:.2e}, ranks "
                 f"{max(rec.ranks_v)} / {max(rec.ranks_a)}); stopping with iteration {k}'s "
-                "solution (stop_on_inaccurate)", CrossAccuracyWarning, stacklevel=2,
+                f"solution (stop_on_inaccurate {cfg.stop_on_inaccurate:g})", CrossAccuracyWarning, stacklevel=2,
             )
             break
         k += 1
@@ -300,9 +300,9 @@ def solve(
 
 
 def _inaccurate(cfg: SolverConfig, rec: IterationRecord) -> bool:
-    """A cross of this iteration ended above ``_ACCURACY_FACTOR`` x its eps (NaN: no cross)."""
-    return (rec.cross_error_v > _ACCURACY_FACTOR * cfg.value.eps
-            or rec.cross_error_a > _ACCURACY_FACTOR * cfg.advantage.eps)
+    """A cross of this iteration ended above ``stop_on_inaccurate`` x its eps (NaN: none)."""
+    c = cfg.stop_on_inaccurate
+    return rec.cross_error_v > c * cfg.value.eps or rec.cross_error_a > c * cfg.advantage.eps
 
 
 def _ckpt(problem, cfg, k, v, a, history, rng, stop) -> Checkpoint:

@@ -119,7 +119,7 @@ TRAIN_PRESETS: dict[str, PusherTrainPreset] = {
             advantage=CrossConfig(eps=1e-3, max_rank=150, max_sweeps=8, slice_factor=None),
             n_v=2, delta_max=_DELTA_MAX, max_iterations=80, ttgo=_TTGO,
             reward_scaling=RewardScaling.DT, max_batch=10**5,
-            value_smoothing=("s_theta", "s_theta", "p_y", "p_y"), stop_on_inaccurate=True,
+            value_smoothing=("s_theta", "s_theta", "p_y", "p_y"), stop_on_inaccurate=2.0,
         ),
         eval_every=5,
         eval_episodes=100,
