@@ -274,7 +274,8 @@ def solve(
                 f"iteration {k + 1}: a cross ended far above its eps (value error "
                 f"{rec.cross_error_v:.2e}, advantage error {rec.cross_error_a:.2e}, ranks "
                 f"{max(rec.ranks_v)} / {max(rec.ranks_a)}); stopping with iteration {k}'s "
-                f"solution (stop_on_inaccurate {cfg.stop_on_inaccurate:g})", CrossAccuracyWarning, stacklevel=2,
+                f"solution (stop_on_inaccurate {cfg.stop_on_inaccurate:g})",
+                CrossAccuracyWarning, stacklevel=2,
             )
             break
         k += 1
