@@ -280,6 +280,11 @@ def test_value_smoothing_filters_the_value_cross_result():
     assert smoothed.config.value_smoothing == ("y",)
     with pytest.raises(ValueError, match="'z' is not a state axis"):
         solve(prob, cfg.replace(value_smoothing=("z",)))
+    from ttdp.systems.pusher_slider.presets import get_train_preset
+
+    tiny = get_train_preset("tiny")
+    with pytest.raises(ValueError, match="'face' must be continuous"):
+        solve(tiny.problem(), tiny.solver.replace(value_smoothing=("face",)))
     twice = solve(prob, cfg.replace(value_smoothing=("y", "y")))
     ref2 = ref.clone()
     ref2[:, 1:-1] = 0.5 * ref[:, 1:-1] + 0.25 * (ref[:, :-2] + ref[:, 2:])

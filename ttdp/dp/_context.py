@@ -48,6 +48,10 @@ class Context:
             if name not in names:
                 raise ValueError(f"argument 'value_smoothing': '{name}' is not a state axis of "
                                  f"problem '{problem.name}' (its axes: {', '.join(names)})")
+            ax = self.grid_s[names.index(name)]
+            if ax.is_discrete or len(ax.nodes) < 3:
+                raise ValueError(f"argument 'value_smoothing': state axis '{name}' must be "
+                                 "continuous with at least 3 nodes to be smoothed")
         # axis (TT order) -> filter passes: a name listed twice is filtered twice
         self.smooth_axes = {names.index(n): cfg.value_smoothing.count(n)
                             for n in dict.fromkeys(cfg.value_smoothing)}
