@@ -23,9 +23,10 @@ and prints the cost model's predictions (:mod:`ttdp.runtime.cost`) beside the me
 50 x 50 x 4 actions) with rank-100 smooth random cores, since a paper policy is not trained
 here: its latency is that of a real one of the same ranks, its actions are not. With
 ``--paper``, the checkpoints of ``paper``-preset training runs given by ``--paper-checkpoints``
-(default ``runs/la4/checkpoint.pt`` and ``runs/pI/checkpoint.pt``, two runs trained on this
-machine; not in the repository: missing files are skipped with a message) add the real
-paper-grid policies: the runtime's one-state search (full product against the exact pruned
+(default ``runs/paper/checkpoint.pt``, the policy of ``ttdp train pusher --preset paper --out
+runs/paper``, and ``runs/la4/checkpoint.pt``, an earlier paper-grid run of higher rank, both
+trained on this machine; not in the repository: missing files are skipped with a message) add
+the real paper-grid policies: the runtime's one-state search (full product against the exact pruned
 enumeration of ``ttdp/runtime/_prune.py``, for one state repeated and for 10,000 different
 states) and its actions against brute force. Every policy of the action-grid size where the
 pruning is considered gets that one-state search table. ``--evaluate``
@@ -374,6 +375,14 @@ def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> lis
              f"**{batch}**, one-state path (one call per state, the search `auto` chose) "
              f"**{single}**. Runtime construction with both dtypes' one-state tables (the "
              f"pruner's included): {build:.2f} s.", ""]
+    cells = []
+    for dtype in (torch.float64, torch.float32):
+        xd = x[:1000].to(dtype)
+        t_rt = best_of(lambda xd=xd, f=rt.act: f(xd), 10)
+        t_bf = best_of(lambda xd=xd, f=brute.act: f(xd), 3)
+        cells.append(f"{str(dtype)[6:]} runtime {1e3 * t_rt:.2f} ms, brute force (`Policy`, "
+                     f"EXACT) {1e3 * t_bf:.2f} ms ({t_bf / t_rt:.1f}x)")
+    lines += ["1,000 states (one batch, best of 10 / 3): " + "; ".join(cells) + ".", ""]
     del rt, pol, brute  # the search table builds its own runtimes
     return lines + search_rows(sol, PAPER, calls)
 
@@ -499,7 +508,7 @@ def main() -> None:
     ap.add_argument("--evaluate", action="store_true",
                     help="time the README's 1,000-episode evaluation, before and after")
     ap.add_argument("--paper-checkpoints", nargs="*",
-                    default=["runs/la4/checkpoint.pt", "runs/pI/checkpoint.pt"],
+                    default=["runs/paper/checkpoint.pt", "runs/la4/checkpoint.pt"],
                     help="checkpoints of paper-preset runs (with --paper; missing: skipped)")
     ap.add_argument("--calls", type=int, default=10_000, help="calls for the one-state timing")
     ap.add_argument("--threads", type=int, default=1)

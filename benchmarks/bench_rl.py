@@ -36,7 +36,8 @@ from _results import write_section  # noqa: E402
 from _rl_train import CONFIGS, median_seconds, summary, train_agent  # noqa: E402
 
 from ttdp._io import atomic_write_text  # noqa: E402
-from ttdp.runs import load_policy, read_history, read_run  # noqa: E402
+from ttdp.deploy import load_runtime  # noqa: E402
+from ttdp.runs import read_history, read_run  # noqa: E402
 from ttdp.sim import initial_states  # noqa: E402
 from ttdp.systems.pusher_slider import evaluate_policy  # noqa: E402
 
@@ -90,8 +91,11 @@ def throughput(seconds: float = 3.0) -> list[dict]:
 
 
 def dp_row(dp_run: str, episodes: int) -> dict:
-    """Evaluation of the DP run's policy with the same protocol and fields as the agents."""
-    policy, run = load_policy(dp_run)
+    """Evaluation of the DP run's policy with the same protocol and fields as the agents.
+
+    The policy is the lean runtime (:func:`ttdp.deploy.load_runtime`, exact argmax over the
+    action grid), what ``ttdp evaluate`` runs and what a robot would call."""
+    policy, run = load_runtime(dp_run)
     h = read_history(run)
     it_s = [float(r["total_seconds"]) for r in h["iterations"]]
     out = {"run": str(run.path), "preset": run.preset.name, "iterations": len(it_s),

@@ -2,7 +2,8 @@
 argmax over the action grid: against a dense evaluation of the TT at every action node, on a TT
 that is smooth in the actions (where it prunes) and on a random one (where it cannot), float64
 and float32, with exact ties, a constant and a zero TT, the domain constraint and the ONNX
-export; and the cost model's choice."""
+export; and the cost model's choice. The same for the batch path's pruned search (one call
+for many states)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from rt_helpers import reference_actions
 from ttdp.dp import Solution, SolverConfig
 from ttdp.runtime import PolicyRuntime, export_onnx
 from ttdp.runtime._prune import Pruner, PruneTables, block_ids, block_rows, eigenbasis
+from ttdp.runtime.cost import batch_prune_wins
 from ttdp.tt import TT, Axis, Grid
 
 STATE_ORDER = (1, 0, 2)
@@ -210,6 +212,62 @@ def test_pruner_on_near_ties():
     got32 = np.array([pr32.best(row) for row in v.astype(np.float32)])
     gap = s.max(1) - s[rows, got32]
     assert np.all(gap <= 1e-5 * np.abs(s).max(1)) and (got32 == 200).sum() == 0
+    # the batch form: the same answer as one call per row, ties and near-ties included
+    np.testing.assert_array_equal(pr.best_many(v), got)
+    np.testing.assert_array_equal(pr32.best_many(v.astype(np.float32)), got32)
+    np.testing.assert_array_equal(np.concatenate([pr.best_many(v[i : i + 64])
+                                                  for i in range(0, len(v), 64)]), got)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_batch_pruned_equals_the_one_state_answers(case, dtype):
+    """The CPU batch path with the pruned search (Pruner.best_many, in chunks) gives what the
+    one-state path gives state by state: the dense reference in float64."""
+    kind, sol, rt = case
+    x = states(400, seed=11).to(dtype)
+    got = rt.act(x).numpy()
+    assert rt.batch_plan(dtype)["search"] == "pruned"
+    assert rt._cpu[dtype].pruner is not None and not rt._cpu[dtype].merged
+    np.testing.assert_array_equal(got, one_by_one(rt, x))
+    if dtype == torch.float64:
+        np.testing.assert_array_equal(got, reference_actions(sol, x))
+    rt._cpu[dtype].prune_chunk = 64  # several chunks: the same
+    np.testing.assert_array_equal(rt.act(x).numpy(), got)
+
+
+@pytest.mark.parametrize("kind", ["ties", "constant", "zero"])
+def test_batch_pruned_ties(kind):
+    sol = make_solution(kind, seed=5, rank=4 if kind == "ties" else 3)
+    rt = PolicyRuntime.from_solution(sol, search="pruned")
+    x = states(200, seed=3, on_nodes=kind == "ties")
+    want = reference_actions(sol, x)
+    for dtype in (torch.float64, torch.float32):
+        got = rt.act(x.to(dtype)).numpy()
+        assert rt.batch_plan(dtype)["search"] == "pruned"
+        np.testing.assert_array_equal(got, want.astype(got.dtype))
+
+
+def test_batch_cost_model():
+    """The batch path prunes where few blocks survive (the counts of the ``paper`` preset's
+    policy: 5 of 400 blocks, 19 candidates), not where many do (an earlier rank-102 policy, and
+    the smooth and random test TTs, whose pruned batch was measured slower); ``full`` never,
+    ``pruned`` always; ``describe`` reports both dtypes."""
+    assert batch_prune_wins(400, 25, 16, 53, 5.1, 19.0, 10_000)[0]
+    assert not batch_prune_wins(400, 25, 32, 102, 46.1, 240.0, 10_000)[0]
+    smooth = PolicyRuntime.from_solution(make_solution("smooth", seed=3))
+    rand = PolicyRuntime.from_solution(make_solution("random", seed=3))
+    for rt in (smooth, rand):
+        plan = rt.batch_plan(torch.float64)
+        assert plan["search"] == "full" and "predicted" in plan["reason"], plan
+    assert set(smooth.describe()["batch_search"]) == {"float64", "float32"}
+    full = PolicyRuntime.from_solution(make_solution("smooth", seed=3), search="full")
+    assert full.batch_plan(torch.float32)["search"] == "full"
+    forced = PolicyRuntime.from_solution(make_solution("smooth", seed=3), search="pruned")
+    assert forced.batch_plan(torch.float32)["search"] == "pruned"
+    x = states(300, seed=12)
+    assert torch.equal(smooth.act(x), full.act(x)) and torch.equal(forced.act(x), full.act(x))
+    assert smooth._cpu[torch.float64].pruner is None
+    assert forced._cpu[torch.float64].pruner is not None
 
 
 def test_block_ids_cover_every_action():

@@ -20,6 +20,11 @@ then one lerp: a few GEMMs per axis, no slice is copied. Per chunk:
    rounding bound of the best are re-scored in float64 (:meth:`CpuPlan._screen`): the same
    argmax as a float64 product.
 
+Where the runtime's cost model says so (a large action grid whose advantage TT is smooth in the
+actions, e.g. the ``paper`` preset's), steps 4-5 are instead the exact pruned search of
+:meth:`ttdp.runtime._prune.Pruner.best_many` on the ``(r_s, P)`` matrix (the face core then
+is an ordinary stage): the same argmax without most of the product.
+
 Measured in ``benchmarks/bench_policy.py`` (see ``benchmarks/RESULTS.md``, ``## Policy runtime``).
 GEMMs of at least :data:`_TORCH_ROWS` rows go through :func:`torch.mm` (its thread setting
 applies); smaller ones through NumPy, whose per-call cost is a few times lower.
@@ -34,6 +39,7 @@ import torch.nn.functional as F
 from ..tt.grid import Axis, Grid
 from ._batch import LEFT_BUDGET
 from ._batch import left_axes as _n_left
+from ._prune import Pruner
 
 __all__ = ["CpuPlan", "LEFT_BUDGET", "RIGHT_BUDGET"]
 
@@ -116,17 +122,23 @@ class CpuPlan:
         grid: the state grid in TT order.
         matrix: ``(r_s, P)`` action-side matrix (float64).
         dtype: ``torch.float64`` or ``torch.float32``.
+        pruner: the exact pruned search of this dtype for the argmax
+            (:meth:`~ttdp.runtime._prune.Pruner.best_many`, ``prune_chunk`` states per call),
+            or None for the full product.
     """
 
     def __init__(self, cores: list[torch.Tensor], grid: Grid, matrix: torch.Tensor,
-                 dtype: torch.dtype) -> None:
+                 dtype: torch.dtype, pruner: Pruner | None = None, prune_chunk: int = 1024
+                 ) -> None:
         npd = np.dtype(np.float32 if dtype == torch.float32 else np.float64)
         self.npd, self.n_actions = npd, int(matrix.shape[1])
         self.locators = [_Locator(a, npd) for a in grid.axes]
         ns = len(cores)
+        # the pruned search works on the (r_s, P) matrix itself
+        self.pruner, self.prune_chunk = pruner, prune_chunk
         # a discrete last axis (with more axes before it) is merged into the action side
         last = grid.axes[-1]
-        self.merged = (ns > 1 and last.is_discrete
+        self.merged = (pruner is None and ns > 1 and last.is_discrete
                        and last.n * cores[-1].shape[0] * matrix.shape[1] <= RIGHT_BUDGET)
         body = cores[:-1] if self.merged else cores
         k = _n_left(body)
@@ -231,6 +243,12 @@ class CpuPlan:
         value (``None``: the plain matrix), in blocks of :attr:`chunk` rows: the block of
         scores stays in cache for the argmax, the matrix is read once per block."""
         b = v.shape[0]
+        if self.pruner is not None and not want_scores:
+            out = np.empty(b, dtype=np.intp)
+            for lo in range(0, b, self.prune_chunk):
+                out[lo : lo + self.prune_chunk] = self.pruner.best_many(
+                    v[lo : lo + self.prune_chunk])
+            return out
         out = (np.empty((b, self.n_actions), dtype=self.npd) if want_scores
                else np.empty(b, dtype=np.intp))
         block = None if want_scores else np.empty((self.chunk, self.n_actions), dtype=self.npd)

@@ -278,6 +278,108 @@ class Pruner:
         return int(self.flat_ids[rows[s == s.max()]].min())
 
 
+    # ----- many states at once (the CPU batch path) ----------------------------------------
+    def best_many(self, v: np.ndarray) -> np.ndarray:
+        """:meth:`best` for each row of ``v`` ``(B, r)`` (the pruner's dtype): ``(B,)`` flat
+        action indices (intp).
+
+        The same bounds and margins as :meth:`best`, as GEMMs and gathers over the batch: the
+        block bounds of every state in one GEMM, the lower bound from each state's top block,
+        the per-action bounds of the (state, block) pairs kept, then the exact scores of the
+        candidates and a segmented argmax (per state, the same tie rules as :meth:`best`). Its
+        temporaries grow with ``B`` times the kept blocks: callers pass chunks
+        (:meth:`chunk_rows`).
+        """
+        t, k, b = self.t, self.t.k, self.block
+        n = v.shape[0]
+        if self.screen:
+            v64, v32 = v, v.astype(np.float32)
+        else:
+            v64, v32 = v.astype(np.float64), v
+        z = v64 @ t.basis_t.T  # (B, k)
+        nv2 = np.einsum("ij,ij->i", v64, v64)
+        rho2 = nv2 - np.einsum("ij,ij->i", z, z) + self.rho_slack * nv2
+        zz = np.empty((n, 2 * k + 1), dtype=np.float32)  # [z, rho, |z|] per state
+        zz[:, :k] = z
+        zz[:, k] = np.sqrt(np.maximum(rho2, 0.0)) * (1 + _SLACK)
+        np.abs(z, out=z)
+        zz[:, k + 1 :] = z
+        nv = np.sqrt(nv2)
+        tol, delta = self.tol_per_norm * nv, self.delta_per_norm * nv
+        ub = zz @ t.bounds32.T  # (B, G) block bounds
+        # the lower bound, as best(): the best exact score of the state's top block (one
+        # action of it instead keeps about twice the blocks on the paper's grid)
+        s0 = np.matmul(self.mblocks32[ub.argmax(1)], v32[:, :, None])[:, :, 0]
+        lo = s0.max(1).astype(np.float64) - tol - delta
+        # (1-D nonzero, then divmod: ~8x faster than the 2-D nonzero on a sparse mask)
+        si, gi = np.divmod(np.flatnonzero(ub >= _down32(lo - self.slack_b * nv)[:, None]),
+                           ub.shape[1])  # sorted by state
+        ua = np.matmul(t.rows32[gi], zz[si, : k + 1, None])[:, :, 0]
+        pi, bi = np.divmod(np.flatnonzero(ua >= _down32(lo - self.slack_r * nv)[si, None]), b)
+        cs, rows = si[pi], gi[pi] * b + bi  # candidates: state, row of mrows (sorted by state)
+        starts, counts = _segments(cs, n)
+        if (counts == 0).any():  # cannot happen (the top block's best is kept): be safe
+            raise RuntimeError("pruned search lost every candidate of a state")
+        sc = np.einsum("cr,cr->c", self.m32[rows], v32[cs])
+        if not self.screen:
+            return self._pick_many(cs, rows, sc, v32, tol, starts, n)
+        top = np.maximum.reduceat(sc, starts).astype(np.float64)
+        near = sc >= (top - 2.0 * delta - np.abs(top) * 2.0**-22)[cs]
+        cs, rows = cs[near], rows[near]
+        starts, _ = _segments(cs, n)  # every state keeps its float32 maximum
+        s64 = np.einsum("cr,cr->c", self.mrows[rows], v64[cs])
+        return self._pick_many(cs, rows, s64, v64, tol, starts, n)
+
+    def _pick_many(self, cs: np.ndarray, rows: np.ndarray, s: np.ndarray, v: np.ndarray,
+                   tol: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
+        """:meth:`_pick` per state: candidates ``rows`` of states ``cs`` (sorted, every state
+        at least once, segments at ``starts``) with scores ``s`` in ``v``'s dtype."""
+        top = np.maximum.reduceat(s, starts)
+        near = s >= top[cs] - tol[cs]
+        cnt = np.add.reduceat(near.astype(np.intp), starts)
+        out = np.empty(n, dtype=np.intp)
+        one = cnt[cs] == 1
+        sel = near & one
+        out[cs[sel]] = self.flat_ids[rows[sel]]
+        tie = near & ~one
+        if tie.any():
+            # summed again row by row in one order for all, as _pick: identical columns tie
+            # exactly and the first action wins
+            ts, tr = cs[tie], rows[tie]
+            s2 = (self.mrows[tr] * v[ts]).sum(1)
+            st = _runs(ts)
+            seg = np.repeat(np.arange(st.shape[0]), np.diff(np.append(st, ts.shape[0])))
+            ids = np.where(s2 == np.maximum.reduceat(s2, st)[seg], self.flat_ids[tr],
+                           np.iinfo(np.intp).max)
+            out[ts[st]] = np.minimum.reduceat(ids, st)
+        return out
+
+    @staticmethod
+    def chunk_rows(kept_blocks: float, block: int, k: int) -> int:
+        """States per :meth:`best_many` call: about 2^21 gathered bound elements
+        (``kept blocks x block x (k + 1)`` per state), between 64 and 2,048."""
+        per = max(kept_blocks, 1.0) * block * (k + 1)
+        return int(min(2048, max(64, 2**21 // per)))
+
+
+def _segments(key: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted ``key`` of values in ``[0, n)`` -> (start of each value's run, count of each
+    value)."""
+    counts = np.bincount(key, minlength=n)
+    return np.cumsum(counts) - counts, counts
+
+
+def _down32(x: np.ndarray) -> np.ndarray:
+    """Float64 thresholds as float32 rounded down: a float32 comparison keeps every value at
+    or above the float64 threshold (and costs a third of a float64 one)."""
+    return np.nextafter(x.astype(np.float32), np.float32(-np.inf))
+
+
+def _runs(key: np.ndarray) -> np.ndarray:
+    """Sorted non-empty ``key`` -> the start of each run of equal values."""
+    return np.concatenate([[0], np.flatnonzero(key[1:] != key[:-1]) + 1])
+
+
 def block_rows(matrix: np.ndarray, ids: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """The columns of ``matrix (r, P)`` in block order, as rows: ``(G b, r)`` in ``dtype``
     (block ``g`` is rows ``g b .. g b + b - 1``)."""

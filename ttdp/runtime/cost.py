@@ -24,6 +24,12 @@ measurements, for the ``quick`` policy and the paper-size one):
   both dtypes, a new state per call); the one-state path prunes when that is predicted at
   most :data:`PRUNE_WIN` times the full product.
 
+- exact, a batch, pruned (:meth:`ttdp.runtime._prune.Pruner.best_many`): per state
+  ``G (2k + 1)`` multiply-adds of the block bounds plus :data:`GATHER_PER_MAC` times the
+  elements it gathers (the top block's columns, the kept blocks' bound rows, the candidates'
+  columns), against the ``r P`` multiply-adds of the full product; the batch path prunes when
+  that is at most :data:`PRUNE_WIN` of it (:func:`batch_prune_wins`).
+
 ``auto`` takes exact enumeration when its action-side matrix fits (``r_s * P <=``
 :data:`~ttdp.runtime.runtime.EXACT_LIMIT`) and it is predicted no slower than TTGO for one state,
 the control loop's call; exactness is not traded for batch speed (TTGO was optimal on 85-99.8 %
@@ -34,7 +40,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["predict", "choose", "predict_pruned", "predict_full_action", "PRUNE_WIN"]
+__all__ = ["predict", "choose", "predict_pruned", "predict_full_action", "PRUNE_WIN",
+           "batch_prune_wins", "GATHER_PER_MAC"]
 
 T1 = 20e-6  # s: fixed cost of the one-state path (validation, lookups, NumPy calls)
 BW = 2.8e10  # bytes/s: streaming a matrix larger than L2 (measured GEMV, 8 MB float64)
@@ -51,6 +58,11 @@ L2_BYTES = 2**20  # half the per-core L2 of the benchmark machine (the state sid
 # prune when predicted at most this share of the full product (the pruned search's time
 # varies more from state to state)
 PRUNE_WIN = 0.9
+# the batch path's pruned search: one gathered element costs about this many multiply-adds of
+# the full product's GEMM (fitted on the paper grid, float64 and float32: the paper preset's
+# policy, 5 blocks kept, 3.8 ms against 13 ms per 1,000 states; a rank-102 one, 46 kept,
+# 88 ms against 50 ms)
+GATHER_PER_MAC = 40.0
 
 
 def _action_macs(ranks: Sequence[int], shape: Sequence[int], ns: int) -> int:
@@ -116,3 +128,15 @@ def predict_full_action(elements: int, itemsize: int) -> float:
     """Predicted seconds of the one-state path's full action side reading ``elements``."""
     b = itemsize * elements
     return b / (BW_FULL_L2 if b <= L2_BYTES else BW_FULL)
+
+
+def batch_prune_wins(n_blocks: int, block: int, k: int, r: int, kept_blocks: float,
+                     candidates: float, n_actions: int) -> tuple[bool, str]:
+    """Whether the batch path's pruned search is predicted faster than its full product, and
+    why (counts per state: means on sample states, as :func:`predict_pruned`)."""
+    gathered = block * r + kept_blocks * block * (k + 1) + candidates * r
+    pruned = n_blocks * (2 * k + 1) + GATHER_PER_MAC * gathered
+    full = r * n_actions
+    why = (f"pruned batch predicted {pruned / full:.2f} of the full product "
+           f"({kept_blocks:.1f} blocks kept, {candidates:.0f} candidates per state)")
+    return pruned <= PRUNE_WIN * full, why

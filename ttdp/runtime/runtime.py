@@ -55,7 +55,7 @@ from ._single import (
     factored_wins,
     finite_floats,
 )
-from .cost import choose
+from .cost import batch_prune_wins, choose
 from .projection import Projection, check_projection, project_array, project_batch
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT", "PRUNE_MIN"]
@@ -158,6 +158,7 @@ class PolicyRuntime:
         self._single: dict[torch.dtype, SinglePath] = {}
         self._plans: dict[torch.dtype, tuple[Pruner | None, dict]] = {}
         self._prune_base: dict = {}  # the pruner's dtype-independent parts
+        self._batch_plans: dict = {}  # dtype -> (Pruner or None, report) of the batch path
         self._lookups = [AxisLookup(a) for a in self.state_grid_tt.axes]
         # discrete state axes accept only their own values (no snapping to the nearest)
         self._discrete = [k for k, a in enumerate(state_grid.axes) if a.is_discrete]
@@ -233,6 +234,9 @@ class PolicyRuntime:
                 "one_state_search": ({str(d).replace("torch.", ""): self.search_plan(d)
                                       for d in (torch.float64, torch.float32)}
                                      if self.method == "exact" else None),
+                "batch_search": ({str(d).replace("torch.", ""): self.batch_plan(d)
+                                  for d in (torch.float64, torch.float32)}
+                                 if self.method == "exact" else None),
                 "multiply_adds_per_state": flops_per_state(self.cores[: self.n_state],
                                                            self.n_actions)}
 
@@ -272,6 +276,43 @@ class PolicyRuntime:
             plan = self._plans[dtype] = decide_search(
                 self.search, self.action_matrix, self.action_grid_tt,
                 self.cores[: self.n_state], self._lookups, full, dtype, self._prune_base)
+        return plan
+
+    def batch_plan(self, dtype: torch.dtype = torch.float64) -> dict[str, Any]:
+        """How the exact method's CPU batch path takes the argmax in ``dtype``:
+        ``{"search": "full" | "pruned", "reason", ...}`` (the pruned search of
+        :meth:`~ttdp.runtime._prune.Pruner.best_many`, chosen by
+        :func:`ttdp.runtime.cost.batch_prune_wins` from the pruner's counts on the sample
+        states; ``search="full"`` or ``"pruned"`` forces either). Decided on first use."""
+        if self.method != "exact":
+            raise ValueError(f"this runtime uses method {self.method!r}; the batch search "
+                             f"is part of 'exact'")
+        return dict(self._batch_search(dtype)[1])
+
+    def _batch_search(self, dtype: torch.dtype) -> tuple[Pruner | None, dict[str, Any]]:
+        plan = self._batch_plans.get(dtype)
+        if plan is not None:
+            return plan
+        one, rep = self._search(dtype)
+        r, p = self.rank, self.n_actions
+        if self.search == "full" or (self.search == "auto" and r * p < PRUNE_MIN):
+            plan = (None, {"search": "full", "reason": rep["reason"]})
+        else:
+            if one is None:  # the one-state path kept the full product: a pruner anyway
+                one, rep = decide_search("pruned", self.action_matrix, self.action_grid_tt,
+                                         self.cores[: self.n_state], self._lookups, 0, dtype,
+                                         self._prune_base)
+            k, kept = rep["basis_rank"], rep["mean_kept_blocks"]
+            wins, why = batch_prune_wins(rep["blocks"], rep["block_size"], k, r,
+                                         kept, rep["mean_candidates"], p)
+            chunk = Pruner.chunk_rows(kept, rep["block_size"], k)
+            if self.search == "pruned":
+                plan = (one, {"search": "pruned", "reason": "search 'pruned' requested",
+                              "chunk": chunk})
+            else:
+                plan = (one, {"search": "pruned", "reason": why, "chunk": chunk}) if wins \
+                    else (None, {"search": "full", "reason": why})
+        self._batch_plans[dtype] = plan
         return plan
 
     def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
@@ -345,8 +386,10 @@ class PolicyRuntime:
                 self.state_grid.check_discrete("states", states)  # raises, naming the row
         plan = self._cpu.get(dtype)
         if plan is None:
+            pruner, rep = self._batch_search(dtype)
             plan = CpuPlan([c.to(torch.float64) for c in self.cores[: self.n_state]],
-                           self.state_grid_tt, self.action_matrix, dtype)
+                           self.state_grid_tt, self.action_matrix, dtype, pruner,
+                           rep.get("chunk", 1024))
             self._cpu[dtype] = plan
         return plan, project_array(self.projection, arr, list(self.state_order))
 
