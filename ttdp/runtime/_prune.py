@@ -41,16 +41,16 @@ which the runtime weighs the full product.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
 
 from ..tt.grid import Grid
-from .cost import PRUNE_WIN, predict_full_action, predict_pruned
+from .cost import PRUNE_WIN, batch_prune_wins, predict_full_action, predict_pruned
 
-__all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "block_ids", "block_rows",
-           "PruneTables", "Pruner", "eigenbasis", "calibrate", "sample_vectors"]
+__all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "decide_batch_search", "block_ids",
+           "block_rows", "PruneTables", "Pruner", "eigenbasis", "calibrate", "sample_vectors"]
 
 #: Nodes per block along each continuous action axis.
 TILE = 5
@@ -489,3 +489,31 @@ def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
     if rep["seconds"] <= PRUNE_WIN * full_s:
         return pruner, {"search": "pruned", "reason": pred, **info}
     return None, {"search": "full", "reason": pred, **info}
+
+
+def decide_batch_search(search: str, one_state: tuple[Pruner | None, dict],
+                        make_pruner: Callable[[], tuple[Pruner | None, dict]], r: int,
+                        n_actions: int) -> tuple[Pruner | None, dict]:
+    """The CPU batch path's argmax for one dtype: the pruner (:meth:`Pruner.best_many`) or
+    None for the full product, and ``{"search", "reason"[, "chunk"]}``.
+
+    Args:
+        search: ``"auto"``, ``"full"`` or ``"pruned"``.
+        one_state: :func:`decide_search`'s answer for the dtype (its pruner and counts are
+            reused); make_pruner: a pruner with counts when the one-state path has none.
+        r, n_actions: the action-side matrix's shape.
+    """
+    pruner, rep = one_state
+    if search == "full" or (search == "auto" and r * n_actions < PRUNE_MIN):
+        return None, {"search": "full", "reason": rep["reason"]}
+    if pruner is None:  # the one-state path kept the full product: calibrate one anyway
+        pruner, rep = make_pruner()
+    k, kept, block = rep["basis_rank"], rep["mean_kept_blocks"], rep["block_size"]
+    chunk = Pruner.chunk_rows(kept, block, k)
+    if search == "pruned":
+        return pruner, {"search": "pruned", "reason": "search 'pruned' requested",
+                        "chunk": chunk}
+    wins, why = batch_prune_wins(rep["blocks"], block, k, r, kept, rep["mean_candidates"],
+                                 n_actions)
+    return (pruner, {"search": "pruned", "reason": why, "chunk": chunk}) if wins else (
+        None, {"search": "full", "reason": why})

@@ -30,6 +30,13 @@ product; ``search="pruned"`` or ``"full"`` forces either. :meth:`search_plan` (a
 :meth:`describe`) say which is used, and why. The one-state path itself
 (:mod:`ttdp.runtime._single`: a leading two-axis table, one GEMV per further axis) is what
 ``act`` runs for one CPU state, without torch.
+
+Batch search: the CPU batch path (:mod:`ttdp.runtime._cpu`) may take the argmax with the same
+pruner over many states at once (:meth:`~ttdp.runtime._prune.Pruner.best_many`: GEMMs for the
+bounds, gathers for the few candidates), where :func:`ttdp.runtime.cost.batch_prune_wins`
+predicts it faster than the full ``(B, r_s) @ (r_s, P)`` product from the pruner's counts on
+the sample states (the ``paper`` preset's policy: 5 of 400 blocks kept); :meth:`batch_plan`
+says which. ``search="full"`` or ``"pruned"`` forces both paths.
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ from ..tt.grid import Grid
 from ._actions import TTGOFallback, action_table, contract_actions, predict_seconds, score_all
 from ._batch import BatchTables, flops_per_state
 from ._cpu import CpuPlan
-from ._prune import PRUNE_MIN, Pruner, decide_search
+from ._prune import PRUNE_MIN, Pruner, decide_batch_search, decide_search
 from ._single import (
     AxisLookup,
     SinglePath,
@@ -55,7 +62,7 @@ from ._single import (
     factored_wins,
     finite_floats,
 )
-from .cost import batch_prune_wins, choose
+from .cost import choose
 from .projection import Projection, check_projection, project_array, project_batch
 
 __all__ = ["PolicyRuntime", "EXACT_LIMIT", "PRUNE_MIN"]
@@ -89,9 +96,9 @@ class PolicyRuntime:
             :mod:`ttdp.runtime.projection`), applied before the lookup.
         meta: description carried along (from the policy file).
         method: ``"auto"`` (exact when ``r_s * P <= EXACT_LIMIT``), ``"exact"`` or ``"ttgo"``.
-        search: the exact method's one-state action side: ``"auto"`` (cost model),
-            ``"full"`` (every action's score) or ``"pruned"`` (:mod:`ttdp.runtime._prune`);
-            the same actions either way.
+        search: the exact method's action side, one state and CPU batch: ``"auto"`` (a cost
+            model per path), ``"full"`` (every action's score) or ``"pruned"``
+            (:mod:`ttdp.runtime._prune`); the same actions either way.
         ttgo: TTGO settings for the ``"ttgo"`` method (default :data:`ttdp.optim.POLICY`).
         admissible: optional ``admissible(states (N, n), actions (N, m)) -> (N,) bool``
             (natural order, unprojected states), e.g. :meth:`ttdp.dp.Problem.admissible`: a
@@ -291,28 +298,12 @@ class PolicyRuntime:
 
     def _batch_search(self, dtype: torch.dtype) -> tuple[Pruner | None, dict[str, Any]]:
         plan = self._batch_plans.get(dtype)
-        if plan is not None:
-            return plan
-        one, rep = self._search(dtype)
-        r, p = self.rank, self.n_actions
-        if self.search == "full" or (self.search == "auto" and r * p < PRUNE_MIN):
-            plan = (None, {"search": "full", "reason": rep["reason"]})
-        else:
-            if one is None:  # the one-state path kept the full product: a pruner anyway
-                one, rep = decide_search("pruned", self.action_matrix, self.action_grid_tt,
-                                         self.cores[: self.n_state], self._lookups, 0, dtype,
-                                         self._prune_base)
-            k, kept = rep["basis_rank"], rep["mean_kept_blocks"]
-            wins, why = batch_prune_wins(rep["blocks"], rep["block_size"], k, r,
-                                         kept, rep["mean_candidates"], p)
-            chunk = Pruner.chunk_rows(kept, rep["block_size"], k)
-            if self.search == "pruned":
-                plan = (one, {"search": "pruned", "reason": "search 'pruned' requested",
-                              "chunk": chunk})
-            else:
-                plan = (one, {"search": "pruned", "reason": why, "chunk": chunk}) if wins \
-                    else (None, {"search": "full", "reason": why})
-        self._batch_plans[dtype] = plan
+        if plan is None:
+            plan = self._batch_plans[dtype] = decide_batch_search(
+                self.search, self._search(dtype), lambda: decide_search(
+                    "pruned", self.action_matrix, self.action_grid_tt,
+                    self.cores[: self.n_state], self._lookups, 0, dtype, self._prune_base),
+                self.rank, self.n_actions)
         return plan
 
     def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
