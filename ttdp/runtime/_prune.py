@@ -36,6 +36,11 @@ How much is pruned depends on the TT (it is exact either way, and no slower than
 pass on a TT that is not smooth): :func:`calibrate` counts the blocks and candidates on seeded
 sample states and :func:`ttdp.runtime.cost.predict_pruned` turns them into seconds, against
 which the runtime weighs the full product.
+
+:meth:`Pruner.best_many` runs the same search for a batch of states (the CPU batch path): the
+block bounds of all states in one GEMM, then gathers of the kept pairs and candidates and a
+segmented argmax. A gathered element costs tens of times a GEMM's multiply-add, so it pays
+only where very few blocks survive (:func:`decide_batch_search`).
 """
 
 from __future__ import annotations
