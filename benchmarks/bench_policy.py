@@ -375,14 +375,23 @@ def bench_real(name: str, sol: Solution, calls: int, n_check: int = 2000) -> lis
              f"**{batch}**, one-state path (one call per state, the search `auto` chose) "
              f"**{single}**. Runtime construction with both dtypes' one-state tables (the "
              f"pruner's included): {build:.2f} s.", ""]
+    full = PolicyRuntime.from_solution(sol, projection=proj, search="full")
     cells = []
     for dtype in (torch.float64, torch.float32):
         xd = x[:1000].to(dtype)
-        t_rt = best_of(lambda xd=xd, f=rt.act: f(xd), 10)
-        t_bf = best_of(lambda xd=xd, f=brute.act: f(xd), 3)
-        cells.append(f"{str(dtype)[6:]} runtime {1e3 * t_rt:.2f} ms, brute force (`Policy`, "
-                     f"EXACT) {1e3 * t_bf:.2f} ms ({t_bf / t_rt:.1f}x)")
-    lines += ["1,000 states (one batch, best of 10 / 3): " + "; ".join(cells) + ".", ""]
+        fs = {"auto": rt.act, "full": full.act, "brute": brute.act}
+        t = {k: [] for k in fs}
+        for _ in range(3):  # interleaved: the shared machine's drift hits all three alike
+            for k, f in fs.items():
+                t[k].append(best_of(lambda xd=xd, f=f: f(xd), 1 if k == "brute" else 5))
+        t = {k: min(v) for k, v in t.items()}
+        cells.append(f"{str(dtype)[6:]}: runtime {1e3 * t['auto']:.2f} ms (batch search "
+                     f"`{rt.batch_plan(dtype)['search']}`), with the full product "
+                     f"{1e3 * t['full']:.2f} ms ({t['full'] / t['auto']:.1f}x), brute force "
+                     f"(`Policy`, EXACT) {1e3 * t['brute']:.2f} ms ({t['brute'] / t['auto']:.1f}x)")
+    lines += ["1,000 states (one batch, interleaved, best of 15 / 3): " + "; ".join(cells) + ".",
+              ""]
+    del full
     del rt, pol, brute  # the search table builds its own runtimes
     return lines + search_rows(sol, PAPER, calls)
 

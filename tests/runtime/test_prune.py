@@ -15,7 +15,7 @@ import torch
 from rt_helpers import reference_actions
 
 from ttdp.dp import Solution, SolverConfig
-from ttdp.runtime import PolicyRuntime, export_onnx
+from ttdp.runtime import PolicyRuntime, _prune, export_onnx
 from ttdp.runtime._prune import Pruner, PruneTables, block_ids, block_rows, eigenbasis
 from ttdp.runtime.cost import batch_prune_wins
 from ttdp.tt import TT, Axis, Grid
@@ -233,6 +233,21 @@ def test_batch_pruned_equals_the_one_state_answers(case, dtype):
         np.testing.assert_array_equal(got, reference_actions(sol, x))
     rt._cpu[dtype].prune_chunk = 64  # several chunks: the same
     np.testing.assert_array_equal(rt.act(x).numpy(), got)
+
+
+def test_batch_pruned_splits_a_batch_that_keeps_many_blocks(monkeypatch):
+    """Above the gathered-element budget a batch is split in halves (down to one state):
+    the same answers, on the random TT that keeps most blocks."""
+    sol = make_solution("random", seed=3)
+    rt = PolicyRuntime.from_solution(sol, search="pruned")
+    x = states(64, seed=13)
+    want = rt.act(x).numpy()
+    monkeypatch.setattr(_prune, "PAIR_BUDGET", 1000)
+    calls = []
+    orig = Pruner.best_many
+    monkeypatch.setattr(Pruner, "best_many", lambda self, v: calls.append(len(v)) or orig(self, v))
+    np.testing.assert_array_equal(rt.act(x).numpy(), want)
+    assert min(calls) == 1 and max(calls) == 64
 
 
 @pytest.mark.parametrize("kind", ["ties", "constant", "zero"])

@@ -64,6 +64,9 @@ RANKS = (8, 16, 24, 32)
 #: Fewest elements of the action-side matrix for which ``search="auto"`` considers pruning
 #: (below, the full product is in cache and takes a few microseconds).
 PRUNE_MIN = 2**17
+#: Most gathered bound elements of one :meth:`Pruner.best_many` pass (32 MiB in float32):
+#: a larger batch is split in halves.
+PAIR_BUDGET = 2**23
 #: Seeded sample states of the cost model.
 N_SAMPLES = 64
 # take() with out= and its default mode 'raise' copies through a buffer: 'clip' writes
@@ -319,6 +322,10 @@ class Pruner:
         # (1-D nonzero, then divmod: ~8x faster than the 2-D nonzero on a sparse mask)
         si, gi = np.divmod(np.flatnonzero(ub >= _down32(lo - self.slack_b * nv)[:, None]),
                            ub.shape[1])  # sorted by state
+        if si.shape[0] * b * (k + 1) > PAIR_BUDGET and n > 1:
+            # states that keep many blocks (a TT not smooth there): halves, memory bounded
+            h = n // 2
+            return np.concatenate([self.best_many(v[:h]), self.best_many(v[h:])])
         ua = np.matmul(t.rows32[gi], zz[si, : k + 1, None])[:, :, 0]
         pi, bi = np.divmod(np.flatnonzero(ua >= _down32(lo - self.slack_r * nv)[si, None]), b)
         cs, rows = si[pi], gi[pi] * b + bi  # candidates: state, row of mrows (sorted by state)
