@@ -231,8 +231,28 @@ def test_batch_pruned_equals_the_one_state_answers(case, dtype):
     np.testing.assert_array_equal(got, one_by_one(rt, x))
     if dtype == torch.float64:
         np.testing.assert_array_equal(got, reference_actions(sol, x))
-    rt._cpu[dtype].prune_chunk = 64  # several chunks: the same
+    plan = rt._cpu[dtype]
+    plan.prune_chunk = 64  # several chunks: the same
     np.testing.assert_array_equal(rt.act(x).numpy(), got)
+    # states keeping more than max_kept blocks take the full product: none, some, all
+    orig, seen = plan.pruner.best_many, []
+
+    def spy(v, max_kept=None):
+        out = orig(v, max_kept)
+        seen.append((int((out < 0).sum()), len(out)))
+        return out
+
+    plan.pruner.best_many = spy
+    try:
+        for max_kept, share in ((None, "none"), (16 if kind == "smooth" else 398, "some"),
+                                (0, "all")):
+            plan.max_kept, seen[:] = max_kept, []
+            np.testing.assert_array_equal(rt.act(x).numpy(), got)
+            heavy, total = (sum(c) for c in zip(*seen, strict=True))
+            assert {"none": heavy == 0, "some": 0 < heavy < total,
+                    "all": heavy == total}[share], (max_kept, heavy, total)
+    finally:
+        del plan.pruner.best_many
 
 
 def test_batch_pruned_splits_a_batch_that_keeps_many_blocks(monkeypatch):
@@ -242,10 +262,12 @@ def test_batch_pruned_splits_a_batch_that_keeps_many_blocks(monkeypatch):
     rt = PolicyRuntime.from_solution(sol, search="pruned")
     x = states(64, seed=13)
     want = rt.act(x).numpy()
+    rt._cpu[torch.float64].max_kept = None  # every state through the pruned search
     monkeypatch.setattr(_prune, "PAIR_BUDGET", 1000)
     calls = []
     orig = Pruner.best_many
-    monkeypatch.setattr(Pruner, "best_many", lambda self, v: calls.append(len(v)) or orig(self, v))
+    monkeypatch.setattr(Pruner, "best_many",
+                        lambda self, v, mk=None: calls.append(len(v)) or orig(self, v, mk))
     np.testing.assert_array_equal(rt.act(x).numpy(), want)
     assert min(calls) == 1 and max(calls) == 64
 

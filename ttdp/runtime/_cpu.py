@@ -123,19 +123,20 @@ class CpuPlan:
         matrix: ``(r_s, P)`` action-side matrix (float64).
         dtype: ``torch.float64`` or ``torch.float32``.
         pruner: the exact pruned search of this dtype for the argmax
-            (:meth:`~ttdp.runtime._prune.Pruner.best_many`, ``prune_chunk`` states per call),
-            or None for the full product.
+            (:meth:`~ttdp.runtime._prune.Pruner.best_many`, ``prune_chunk`` states per call;
+            a state keeping more than ``max_kept`` blocks gets the full product), or None for
+            the full product.
     """
 
     def __init__(self, cores: list[torch.Tensor], grid: Grid, matrix: torch.Tensor,
-                 dtype: torch.dtype, pruner: Pruner | None = None, prune_chunk: int = 1024
-                 ) -> None:
+                 dtype: torch.dtype, pruner: Pruner | None = None, prune_chunk: int = 1024,
+                 max_kept: int | None = None) -> None:
         npd = np.dtype(np.float32 if dtype == torch.float32 else np.float64)
         self.npd, self.n_actions = npd, int(matrix.shape[1])
         self.locators = [_Locator(a, npd) for a in grid.axes]
         ns = len(cores)
         # the pruned search works on the (r_s, P) matrix itself
-        self.pruner, self.prune_chunk = pruner, prune_chunk
+        self.pruner, self.prune_chunk, self.max_kept = pruner, prune_chunk, max_kept
         # a discrete last axis (with more axes before it) is merged into the action side
         last = grid.axes[-1]
         self.merged = (pruner is None and ns > 1 and last.is_discrete
@@ -238,16 +239,22 @@ class CpuPlan:
         return self._final(v, _groups(key), want_scores), rows
 
     def _final(self, v: np.ndarray, groups: list[tuple[int | None, int]],
-               want_scores: bool) -> np.ndarray:
+               want_scores: bool, full: bool = False) -> np.ndarray:
         """Scores (or their argmax) of rows ``v`` ``(B, r)``, grouped by the merged last axis
         value (``None``: the plain matrix), in blocks of :attr:`chunk` rows: the block of
-        scores stays in cache for the argmax, the matrix is read once per block."""
+        scores stays in cache for the argmax, the matrix is read once per block. With a
+        pruner (and not ``full``) the argmax is its search, the full product only for the
+        states where it keeps more than :attr:`max_kept` blocks."""
         b = v.shape[0]
-        if self.pruner is not None and not want_scores:
+        if self.pruner is not None and not want_scores and not full:
             out = np.empty(b, dtype=np.intp)
             for lo in range(0, b, self.prune_chunk):
                 out[lo : lo + self.prune_chunk] = self.pruner.best_many(
-                    v[lo : lo + self.prune_chunk])
+                    v[lo : lo + self.prune_chunk], self.max_kept)
+            heavy = np.flatnonzero(out < 0)  # states where pruning would cost more
+            if heavy.size:
+                out[heavy] = self._final(np.ascontiguousarray(v[heavy]), [(None, heavy.size)],
+                                         False, full=True)
             return out
         out = (np.empty((b, self.n_actions), dtype=self.npd) if want_scores
                else np.empty(b, dtype=np.intp))

@@ -52,7 +52,13 @@ import numpy as np
 import torch
 
 from ..tt.grid import Grid
-from .cost import PRUNE_WIN, batch_prune_wins, predict_full_action, predict_pruned
+from .cost import (
+    PRUNE_WIN,
+    batch_max_kept,
+    batch_prune_wins,
+    predict_full_action,
+    predict_pruned,
+)
 
 __all__ = ["TILE", "RANKS", "PRUNE_MIN", "decide_search", "decide_batch_search", "block_ids",
            "block_rows", "PruneTables", "Pruner", "eigenbasis", "calibrate", "sample_vectors"]
@@ -287,7 +293,7 @@ class Pruner:
 
 
     # ----- many states at once (the CPU batch path) ----------------------------------------
-    def best_many(self, v: np.ndarray) -> np.ndarray:
+    def best_many(self, v: np.ndarray, max_kept: int | None = None) -> np.ndarray:
         """:meth:`best` for each row of ``v`` ``(B, r)`` (the pruner's dtype): ``(B,)`` flat
         action indices (intp).
 
@@ -296,7 +302,9 @@ class Pruner:
         the per-action bounds of the (state, block) pairs kept, then the exact scores of the
         candidates and a segmented argmax (per state, the same tie rules as :meth:`best`). Its
         temporaries grow with ``B`` times the kept blocks: callers pass chunks
-        (:meth:`chunk_rows`).
+        (:meth:`chunk_rows`). A state that keeps more than ``max_kept`` blocks (where the
+        advantage is nearly flat over the actions, e.g. at the goal) gets ``-1``: the caller
+        scores it with the full product, cheaper there.
         """
         t, k, b = self.t, self.t.k, self.block
         n = v.shape[0]
@@ -320,10 +328,18 @@ class Pruner:
         s0 = np.matmul(self.mblocks32[ub.argmax(1)], v32[:, :, None])[:, :, 0]
         lo = s0.max(1).astype(np.float64) - tol - delta
         # (1-D nonzero, then divmod: ~8x faster than the 2-D nonzero on a sparse mask)
-        si, gi = np.divmod(np.flatnonzero(ub >= _down32(lo - self.slack_b * nv)[:, None]),
-                           ub.shape[1])  # sorted by state
+        keep = ub >= _down32(lo - self.slack_b * nv)[:, None]
+        if max_kept is not None:
+            heavy = np.count_nonzero(keep, axis=1) > max_kept
+            if heavy.any():
+                out = np.full(n, -1, dtype=np.intp)
+                light = np.flatnonzero(~heavy)
+                if light.size:
+                    out[light] = self.best_many(np.ascontiguousarray(v[light]))
+                return out
+        si, gi = np.divmod(np.flatnonzero(keep), ub.shape[1])  # sorted by state
         if si.shape[0] * b * (k + 1) > PAIR_BUDGET and n > 1:
-            # states that keep many blocks (a TT not smooth there): halves, memory bounded
+            # many blocks kept: halves, memory bounded
             h = n // 2
             return np.concatenate([self.best_many(v[:h]), self.best_many(v[h:])])
         ua = np.matmul(t.rows32[gi], zz[si, : k + 1, None])[:, :, 0]
@@ -521,11 +537,11 @@ def decide_batch_search(search: str, one_state: tuple[Pruner | None, dict],
     if pruner is None:  # the one-state path kept the full product: calibrate one anyway
         pruner, rep = make_pruner()
     k, kept, block = rep["basis_rank"], rep["mean_kept_blocks"], rep["block_size"]
-    chunk = Pruner.chunk_rows(kept, block, k)
+    cand = rep["mean_candidates"]
+    info = {"chunk": Pruner.chunk_rows(kept, block, k),
+            "max_kept": batch_max_kept(block, k, r, n_actions, cand / max(kept, 1.0))}
     if search == "pruned":
-        return pruner, {"search": "pruned", "reason": "search 'pruned' requested",
-                        "chunk": chunk}
-    wins, why = batch_prune_wins(rep["blocks"], block, k, r, kept, rep["mean_candidates"],
-                                 n_actions)
-    return (pruner, {"search": "pruned", "reason": why, "chunk": chunk}) if wins else (
+        return pruner, {"search": "pruned", "reason": "search 'pruned' requested", **info}
+    wins, why = batch_prune_wins(rep["blocks"], block, k, r, kept, cand, n_actions)
+    return (pruner, {"search": "pruned", "reason": why, **info}) if wins else (
         None, {"search": "full", "reason": why})

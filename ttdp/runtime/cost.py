@@ -41,7 +41,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 __all__ = ["predict", "choose", "predict_pruned", "predict_full_action", "PRUNE_WIN",
-           "batch_prune_wins", "GATHER_PER_MAC"]
+           "batch_prune_wins", "batch_max_kept", "GATHER_PER_MAC"]
 
 T1 = 20e-6  # s: fixed cost of the one-state path (validation, lookups, NumPy calls)
 BW = 2.8e10  # bytes/s: streaming a matrix larger than L2 (measured GEMV, 8 MB float64)
@@ -140,3 +140,11 @@ def batch_prune_wins(n_blocks: int, block: int, k: int, r: int, kept_blocks: flo
     why = (f"pruned batch predicted {pruned / full:.2f} of the full product "
            f"({kept_blocks:.1f} blocks kept, {candidates:.0f} candidates per state)")
     return pruned <= PRUNE_WIN * full, why
+
+
+def batch_max_kept(block: int, k: int, r: int, n_actions: int, cand_per_block: float) -> int:
+    """Most kept blocks for which one state's pruned search is predicted cheaper than its row
+    of the full product (``cand_per_block``: candidates per kept block on the sample states);
+    beyond it the batch path scores the state with the full product."""
+    per_block = GATHER_PER_MAC * (block * (k + 1) + cand_per_block * r)
+    return max(1, int((r * n_actions - GATHER_PER_MAC * block * r) // per_block))

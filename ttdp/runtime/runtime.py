@@ -380,7 +380,7 @@ class PolicyRuntime:
             pruner, rep = self._batch_search(dtype)
             plan = CpuPlan([c.to(torch.float64) for c in self.cores[: self.n_state]],
                            self.state_grid_tt, self.action_matrix, dtype, pruner,
-                           rep.get("chunk", 1024))
+                           rep.get("chunk", 1024), rep.get("max_kept"))
             self._cpu[dtype] = plan
         return plan, project_array(self.projection, arr, list(self.state_order))
 
