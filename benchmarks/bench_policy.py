@@ -31,7 +31,9 @@ enumeration of ``ttdp/runtime/_prune.py``, for one state repeated and for 10,000
 states) and its actions against brute force. Every policy of the action-grid size where the
 pruning is considered gets that one-state search table. ``--evaluate``
 times the README's evaluation (1,000 episodes, ``--set full``) with ``Policy.act`` and with the
-runtime. Writes the ``## Policy runtime`` section of ``benchmarks/RESULTS.md``. Its first table
+runtime, and with ``--paper`` that of the ``--paper-run`` directory (default ``runs/paper``;
+200 episodes) with the batch search ``auto`` chose and with the full product. Writes the
+``## Policy runtime`` section of ``benchmarks/RESULTS.md``. Its first table
 compares the one-state path with the previous one (``_one_state_before.py``) in the same run;
 ``--one-state-only`` runs that table alone into ``## Policy runtime: one state, own core``,
 meant for ``taskset -c 1 chrt -f 1 python benchmarks/bench_policy.py ... --one-state-only``
@@ -475,6 +477,30 @@ def bench_policy(name: str, sol: Solution, params, folder: Path, calls: int,
     return lines
 
 
+def paper_evaluation(path: str, episodes: int = 200) -> list[str]:
+    """The ``paper`` run's evaluation (its trajectories end at the goal, where the advantage
+    is nearly flat: the states the pruned batch search finds hardest) with the batch search
+    ``auto`` chose and with the full product, the domain constraint enforced in both."""
+    from ttdp.deploy import runtime_projection
+    from ttdp.runs import load_solution, read_run
+
+    run = read_run(path)
+    sol = load_solution(run)
+    rows = []
+    for search in ("auto", "full"):
+        rt = PolicyRuntime.from_solution(sol, projection=runtime_projection(run),
+                                         admissible=run.problem().admissible, search=search)
+        t0 = time.perf_counter()
+        res = evaluate_policy(rt, run.preset, episodes=episodes, which="full")
+        plan = rt.batch_plan(torch.float64)
+        rows.append(f"| {search} (`{plan['search']}`) | {time.perf_counter() - t0:.1f} | "
+                    f"{100 * res.metrics.success_rate:.1f} % |")
+        print(f"  paper evaluation, search {search}: done", file=sys.stderr, flush=True)
+    return [f"`paper` run evaluation (`{path}`, {episodes} episodes of 2,000 steps, `--set "
+            "full`, float64; batches of up to 200 states, ending at the goal):", "",
+            "| batch search | seconds | success |", "|---|---:|---:|", *rows]
+
+
 def _where() -> str:
     """The process's CPU affinity and niceness (a pinned or reniced run says so)."""
     if not hasattr(os, "sched_getaffinity"):
@@ -519,6 +545,9 @@ def main() -> None:
     ap.add_argument("--paper-checkpoints", nargs="*",
                     default=["runs/paper/checkpoint.pt", "runs/la4/checkpoint.pt"],
                     help="checkpoints of paper-preset runs (with --paper; missing: skipped)")
+    ap.add_argument("--paper-run", default="runs/paper",
+                    help="a paper-preset run directory whose evaluation --evaluate times with "
+                         "--paper (missing: skipped)")
     ap.add_argument("--calls", type=int, default=10_000, help="calls for the one-state timing")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-write", action="store_true")
@@ -604,6 +633,8 @@ def main() -> None:
                 "| policy | seconds | success |", "|---|---:|---:|",
                 f"| Policy.act (TTGO, before) | {secs[0]:.1f} | {100 * rates[0]:.1f} % |",
                 f"| runtime (exact, now) | {secs[1]:.1f} | {100 * rates[1]:.1f} % |"]
+        if a.paper and a.paper_run and (Path(a.paper_run) / "run.json").is_file():
+            out += ["", *paper_evaluation(a.paper_run)]
     load1 = os.getloadavg()
     head = (f"`python benchmarks/bench_policy.py {a.run}{' --paper' if a.paper else ''}"
             f"{' --evaluate' if a.evaluate else ''} --threads {a.threads}`: torch "
