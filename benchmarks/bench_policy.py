@@ -497,7 +497,7 @@ def paper_evaluation(path: str, episodes: int = 200) -> list[str]:
                     f"{100 * res.metrics.success_rate:.1f} % |")
         print(f"  paper evaluation, search {search}: done", file=sys.stderr, flush=True)
     return [f"`paper` run evaluation (`{path}`, {episodes} episodes of 2,000 steps, `--set "
-            "full`, float64; batches of up to 200 states, ending at the goal):", "",
+            f"full`, float64; batches of {episodes} states, ending at the goal):", "",
             "| batch search | seconds | success |", "|---|---:|---:|", *rows]
 
 
