@@ -206,7 +206,7 @@ def figure(data: dict, path: Path, budget: float) -> None:
     names = list(CONFIGS)
     for r in sorted(data["runs"].values(), key=lambda r: (r["config"], r["seed"])):
         col = colours[names.index(r["config"]) % len(colours)] if r["config"] in names else "grey"
-        ls = "-" if r["multiplier"] == 1 else "--"
+        ls = {1: "-", 3: "-."}.get(r["multiplier"], "--")  # budget multiple
         lab = f"{r['config']}" + ("" if r["multiplier"] == 1 else f" {r['multiplier']:g}x")
         lab = lab if r["seed"] == min(q["seed"] for q in data["runs"].values()
                                       if q["config"] == r["config"]) else None
