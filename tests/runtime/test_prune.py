@@ -217,6 +217,9 @@ def test_pruner_on_near_ties():
     np.testing.assert_array_equal(pr32.best_many(v.astype(np.float32)), got32)
     np.testing.assert_array_equal(np.concatenate([pr.best_many(v[i : i + 64])
                                                   for i in range(0, len(v), 64)]), got)
+    for bad in (v[0], v[:, :-1], v.astype(np.float32)):
+        with pytest.raises(ValueError, match="argument 'v'"):
+            pr.best_many(bad)
 
 
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])

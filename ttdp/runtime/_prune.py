@@ -307,6 +307,9 @@ class Pruner:
         scores it with the full product, cheaper there.
         """
         t, k, b = self.t, self.t.k, self.block
+        if v.ndim != 2 or v.shape[1] != t.r or v.dtype != self.mrows.dtype:
+            raise ValueError(f"argument 'v': expected a (B, {t.r}) {self.mrows.dtype} "
+                             f"array, got {v.shape} {v.dtype}")
         n = v.shape[0]
         if self.screen:
             v64, v32 = v, v.astype(np.float32)
