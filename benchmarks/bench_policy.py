@@ -481,15 +481,9 @@ def paper_evaluation(path: str, episodes: int = 200) -> list[str]:
     """The ``paper`` run's evaluation (its trajectories end at the goal, where the advantage
     is nearly flat: the states the pruned batch search finds hardest) with the batch search
     ``auto`` chose and with the full product, the domain constraint enforced in both."""
-    from ttdp.deploy import runtime_projection
-    from ttdp.runs import load_solution, read_run
-
-    run = read_run(path)
-    sol = load_solution(run)
     rows = []
     for search in ("auto", "full"):
-        rt = PolicyRuntime.from_solution(sol, projection=runtime_projection(run),
-                                         admissible=run.problem().admissible, search=search)
+        rt, run = load_runtime(path, search=search)
         t0 = time.perf_counter()
         res = evaluate_policy(rt, run.preset, episodes=episodes, which="full")
         plan = rt.batch_plan(torch.float64)

@@ -105,18 +105,20 @@ def runtime_projection(run: RunInfo) -> list[dict] | None:
     return spec
 
 
-def load_runtime(path: PathLike) -> tuple[PolicyRuntime, RunInfo]:
-    """The runtime policy of a run directory (from its solution in memory) and the run's info.
+def load_runtime(path: PathLike, *, search: str = "auto") -> tuple[PolicyRuntime, RunInfo]:
+    """The runtime policy of a run directory (from its solution in memory) and the run's info;
+    ``search`` as :class:`~ttdp.runtime.PolicyRuntime`'s.
 
     Raises:
         RunError: missing or corrupt run directory or solution.
+        ValueError: an unknown ``search``.
     """
     run = read_run(path)
     sol = load_solution(run)
     problem = run.problem()
     # the domain constraint needs the model, so it comes from the task, not the file
     rt = PolicyRuntime.from_solution(sol, projection=runtime_projection(run),
-                                     admissible=problem.admissible)
+                                     admissible=problem.admissible, search=search)
     return rt, run
 
 

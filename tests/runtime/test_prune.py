@@ -268,9 +268,9 @@ def test_batch_pruned_splits_a_batch_that_keeps_many_blocks(monkeypatch):
     rt._cpu[torch.float64].max_kept = None  # every state through the pruned search
     monkeypatch.setattr(_prune, "PAIR_BUDGET", 1000)
     calls = []
-    orig = Pruner.best_many
-    monkeypatch.setattr(Pruner, "best_many",
-                        lambda self, v, mk=None: calls.append(len(v)) or orig(self, v, mk))
+    orig = Pruner._candidates
+    monkeypatch.setattr(Pruner, "_candidates",
+                        lambda self, v, *a: calls.append(len(v)) or orig(self, v, *a))
     np.testing.assert_array_equal(rt.act(x).numpy(), want)
     assert min(calls) == 1 and max(calls) == 64
 

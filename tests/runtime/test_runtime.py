@@ -306,6 +306,10 @@ def test_runtime_domain_constraint_equals_policy_and_keeps_the_block_in(pusher_r
     assert not bool(pol.admissible(x[moved], free[moved]).any())
     one = torch.stack([rt.act(s) for s in x[:50]])
     assert torch.equal(one, got[:50])
+    full, _ = load_runtime(pusher_run, search="full")
+    assert full.search == "full" and torch.equal(full.act(x), got)
+    with pytest.raises(ValueError, match="argument 'search'"):
+        load_runtime(pusher_run, search="fast")
 
 
 def test_float32_file_and_evaluate_uses_runtime(pusher_run, tmp_path, capsys):

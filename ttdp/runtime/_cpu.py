@@ -135,9 +135,9 @@ class CpuPlan:
         self.npd, self.n_actions = npd, int(matrix.shape[1])
         self.locators = [_Locator(a, npd) for a in grid.axes]
         ns = len(cores)
-        # the pruned search works on the (r_s, P) matrix itself
         self.pruner, self.prune_chunk, self.max_kept = pruner, prune_chunk, max_kept
-        # a discrete last axis (with more axes before it) is merged into the action side
+        # a discrete last axis (with more axes before it) is merged into the action side,
+        # unless the pruned search takes the argmax (it works on the (r_s, P) matrix itself)
         last = grid.axes[-1]
         self.merged = (pruner is None and ns > 1 and last.is_discrete
                        and last.n * cores[-1].shape[0] * matrix.shape[1] <= RIGHT_BUDGET)
@@ -239,23 +239,27 @@ class CpuPlan:
         return self._final(v, _groups(key), want_scores), rows
 
     def _final(self, v: np.ndarray, groups: list[tuple[int | None, int]],
-               want_scores: bool, full: bool = False) -> np.ndarray:
+               want_scores: bool) -> np.ndarray:
         """Scores (or their argmax) of rows ``v`` ``(B, r)``, grouped by the merged last axis
-        value (``None``: the plain matrix), in blocks of :attr:`chunk` rows: the block of
-        scores stays in cache for the argmax, the matrix is read once per block. With a
-        pruner (and not ``full``) the argmax is its search, the full product only for the
-        states where it keeps more than :attr:`max_kept` blocks."""
+        value (``None``: the plain matrix). With a pruner the argmax is its search, and the
+        full product (:meth:`_product`) only for the states where it keeps more than
+        :attr:`max_kept` blocks."""
+        if self.pruner is None or want_scores:
+            return self._product(v, groups, want_scores)
+        out = np.empty(v.shape[0], dtype=np.intp)
+        for lo in range(0, v.shape[0], self.prune_chunk):
+            out[lo : lo + self.prune_chunk] = self.pruner.best_many(
+                v[lo : lo + self.prune_chunk], self.max_kept)
+        heavy = np.flatnonzero(out < 0)  # states where pruning would cost more
+        if heavy.size:
+            out[heavy] = self._product(v[heavy], [(None, heavy.size)], False)
+        return out
+
+    def _product(self, v: np.ndarray, groups: list[tuple[int | None, int]],
+                 want_scores: bool) -> np.ndarray:
+        """:meth:`_final` by the full product, in blocks of :attr:`chunk` rows: the block of
+        scores stays in cache for the argmax, the matrix is read once per block."""
         b = v.shape[0]
-        if self.pruner is not None and not want_scores and not full:
-            out = np.empty(b, dtype=np.intp)
-            for lo in range(0, b, self.prune_chunk):
-                out[lo : lo + self.prune_chunk] = self.pruner.best_many(
-                    v[lo : lo + self.prune_chunk], self.max_kept)
-            heavy = np.flatnonzero(out < 0)  # states where pruning would cost more
-            if heavy.size:
-                out[heavy] = self._final(np.ascontiguousarray(v[heavy]), [(None, heavy.size)],
-                                         False, full=True)
-            return out
         out = (np.empty((b, self.n_actions), dtype=self.npd) if want_scores
                else np.empty(b, dtype=np.intp))
         block = None if want_scores else np.empty((self.chunk, self.n_actions), dtype=self.npd)

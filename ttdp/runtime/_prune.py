@@ -46,7 +46,7 @@ only where very few blocks survive (:func:`decide_batch_search`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -306,7 +306,7 @@ class Pruner:
         advantage is nearly flat over the actions, e.g. at the goal) gets ``-1``: the caller
         scores it with the full product, cheaper there.
         """
-        t, k, b = self.t, self.t.k, self.block
+        t, k = self.t, self.t.k
         if v.ndim != 2 or v.shape[1] != t.r or v.dtype != self.mrows.dtype:
             raise ValueError(f"argument 'v': expected a (B, {t.r}) {self.mrows.dtype} "
                              f"array, got {v.shape} {v.dtype}")
@@ -324,27 +324,38 @@ class Pruner:
         np.abs(z, out=z)
         zz[:, k + 1 :] = z
         nv = np.sqrt(nv2)
-        tol, delta = self.tol_per_norm * nv, self.delta_per_norm * nv
         ub = zz @ t.bounds32.T  # (B, G) block bounds
         # the lower bound, as best(): the best exact score of the state's top block (one
         # action of it instead keeps about twice the blocks on the paper's grid)
         s0 = np.matmul(self.mblocks32[ub.argmax(1)], v32[:, :, None])[:, :, 0]
-        lo = s0.max(1).astype(np.float64) - tol - delta
-        # (1-D nonzero, then divmod: ~8x faster than the 2-D nonzero on a sparse mask)
+        lo = s0.max(1).astype(np.float64) - (self.tol_per_norm + self.delta_per_norm) * nv
         keep = ub >= _down32(lo - self.slack_b * nv)[:, None]
+        out = np.full(n, -1, dtype=np.intp)
+        rows = np.arange(n)
         if max_kept is not None:
-            heavy = np.count_nonzero(keep, axis=1) > max_kept
-            if heavy.any():
-                out = np.full(n, -1, dtype=np.intp)
-                light = np.flatnonzero(~heavy)
-                if light.size:
-                    out[light] = self.best_many(np.ascontiguousarray(v[light]))
-                return out
-        si, gi = np.divmod(np.flatnonzero(keep), ub.shape[1])  # sorted by state
+            rows = np.flatnonzero(np.count_nonzero(keep, axis=1) <= max_kept)
+        if rows.size:
+            out[rows] = self._candidates(v64[rows], v32[rows], zz[rows], nv[rows], lo[rows],
+                                         keep[rows])
+        return out
+
+    def _candidates(self, v64: np.ndarray, v32: np.ndarray, zz: np.ndarray, nv: np.ndarray,
+                    lo: np.ndarray, keep: np.ndarray) -> np.ndarray:
+        """:meth:`best_many` from the block bounds on: per-action bounds of the kept (state,
+        block) pairs, the candidates' exact scores, the segmented argmax. Per-state arrays
+        (``keep``: ``(B, G)`` kept blocks); halves of the batch while the pairs' gathered
+        elements exceed :data:`PAIR_BUDGET` (memory bounded)."""
+        t, k, b = self.t, self.t.k, self.block
+        n = v64.shape[0]
+        # (1-D nonzero, then divmod: ~8x faster than the 2-D nonzero on a sparse mask)
+        si, gi = np.divmod(np.flatnonzero(keep), keep.shape[1])  # sorted by state
         if si.shape[0] * b * (k + 1) > PAIR_BUDGET and n > 1:
-            # many blocks kept: halves, memory bounded
             h = n // 2
-            return np.concatenate([self.best_many(v[:h]), self.best_many(v[h:])])
+            return np.concatenate([self._candidates(v64[:h], v32[:h], zz[:h], nv[:h], lo[:h],
+                                                    keep[:h]),
+                                   self._candidates(v64[h:], v32[h:], zz[h:], nv[h:], lo[h:],
+                                                    keep[h:])])
+        tol, delta = self.tol_per_norm * nv, self.delta_per_norm * nv
         ua = np.matmul(t.rows32[gi], zz[si, : k + 1, None])[:, :, 0]
         pi, bi = np.divmod(np.flatnonzero(ua >= _down32(lo - self.slack_r * nv)[si, None]), b)
         cs, rows = si[pi], gi[pi] * b + bi  # candidates: state, row of mrows (sorted by state)
@@ -378,10 +389,11 @@ class Pruner:
             # exactly and the first action wins
             ts, tr = cs[tie], rows[tie]
             s2 = (self.mrows[tr] * v[ts]).sum(1)
-            st = _runs(ts)
-            seg = np.repeat(np.arange(st.shape[0]), np.diff(np.append(st, ts.shape[0])))
-            ids = np.where(s2 == np.maximum.reduceat(s2, st)[seg], self.flat_ids[tr],
-                           np.iinfo(np.intp).max)
+            st, counts = _segments(ts, n)
+            st = st[counts > 0]
+            top2 = np.empty(n, dtype=s2.dtype)
+            top2[ts[st]] = np.maximum.reduceat(s2, st)
+            ids = np.where(s2 == top2[ts], self.flat_ids[tr], np.iinfo(np.intp).max)
             out[ts[st]] = np.minimum.reduceat(ids, st)
         return out
 
@@ -404,11 +416,6 @@ def _down32(x: np.ndarray) -> np.ndarray:
     """Float64 thresholds as float32 rounded down: a float32 comparison keeps every value at
     or above the float64 threshold (and costs a third of a float64 one)."""
     return np.nextafter(x.astype(np.float32), np.float32(-np.inf))
-
-
-def _runs(key: np.ndarray) -> np.ndarray:
-    """Sorted non-empty ``key`` -> the start of each run of equal values."""
-    return np.concatenate([[0], np.flatnonzero(key[1:] != key[:-1]) + 1])
 
 
 def block_rows(matrix: np.ndarray, ids: np.ndarray, dtype: np.dtype) -> np.ndarray:
@@ -487,7 +494,8 @@ def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
         matrix: ``(r, P)`` float64 action-side matrix; action_grid_tt: the action grid in TT
             order (its blocks); state_cores, lookups: the state side (sample vectors).
         full_elements: elements a full product reads (the matrix or its factored form).
-        dtype: the call's dtype. cache: per-runtime dict for the dtype-independent parts.
+        dtype: the call's dtype. cache: per-runtime dict for the dtype-independent parts
+            (and the calibrated pruner of each dtype, for :func:`decide_batch_search`).
 
     Returns:
         ``(pruner or None, report)``, report ``{"search": "full" | "pruned", "reason", ...}``.
@@ -509,6 +517,7 @@ def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
     ranks = tuple(k for k in RANKS if k < r) or (r // 2,)
     ids = cache["ids"]
     pruner, rep = calibrate(cache["matrix"], cache["basis"], ids, cache["vectors"], npd, ranks)
+    cache[("calibrated", npd.name)] = pruner  # for the batch path, whatever is chosen here
     full_s = predict_full_action(full_elements, npd.itemsize)
     info = {"predicted_seconds": {"full": full_s, "pruned": rep["seconds"]},
             "basis_rank": rep["k"], "blocks": int(ids.shape[0]), "block_size": int(ids.shape[1]),
@@ -522,29 +531,25 @@ def decide_search(search: str, matrix: torch.Tensor, action_grid_tt: Grid,
     return None, {"search": "full", "reason": pred, **info}
 
 
-def decide_batch_search(search: str, one_state: tuple[Pruner | None, dict],
-                        make_pruner: Callable[[], tuple[Pruner | None, dict]], r: int,
+def decide_batch_search(search: str, one_state: dict, pruner: Pruner | None, r: int,
                         n_actions: int) -> tuple[Pruner | None, dict]:
     """The CPU batch path's argmax for one dtype: the pruner (:meth:`Pruner.best_many`) or
-    None for the full product, and ``{"search", "reason"[, "chunk"]}``.
+    None for the full product, and ``{"search", "reason"[, "chunk", "max_kept"]}``.
 
     Args:
         search: ``"auto"``, ``"full"`` or ``"pruned"``.
-        one_state: :func:`decide_search`'s answer for the dtype (its pruner and counts are
-            reused); make_pruner: a pruner with counts when the one-state path has none.
+        one_state: :func:`decide_search`'s report for the dtype (its counts on the sample
+            states); pruner: the pruner it calibrated (None where it did not calibrate one).
         r, n_actions: the action-side matrix's shape.
     """
-    pruner, rep = one_state
-    if search == "full" or (search == "auto" and r * n_actions < PRUNE_MIN):
-        return None, {"search": "full", "reason": rep["reason"]}
-    if pruner is None:  # the one-state path kept the full product: calibrate one anyway
-        pruner, rep = make_pruner()
-    k, kept, block = rep["basis_rank"], rep["mean_kept_blocks"], rep["block_size"]
-    cand = rep["mean_candidates"]
+    if search == "full" or pruner is None:
+        return None, {"search": "full", "reason": one_state["reason"]}
+    k, kept, block = one_state["basis_rank"], one_state["mean_kept_blocks"], one_state["block_size"]
+    cand = one_state["mean_candidates"]
     info = {"chunk": Pruner.chunk_rows(kept, block, k),
             "max_kept": batch_max_kept(block, k, r, n_actions, cand / max(kept, 1.0))}
     if search == "pruned":
         return pruner, {"search": "pruned", "reason": "search 'pruned' requested", **info}
-    wins, why = batch_prune_wins(rep["blocks"], block, k, r, kept, cand, n_actions)
+    wins, why = batch_prune_wins(one_state["blocks"], block, k, r, kept, cand, n_actions)
     return (pruner, {"search": "pruned", "reason": why, **info}) if wins else (
         None, {"search": "full", "reason": why})

@@ -299,11 +299,11 @@ class PolicyRuntime:
     def _batch_search(self, dtype: torch.dtype) -> tuple[Pruner | None, dict[str, Any]]:
         plan = self._batch_plans.get(dtype)
         if plan is None:
+            rep = self._search(dtype)[1]
+            calibrated = self._prune_base.get(("calibrated", "float32" if dtype == torch.float32
+                                               else "float64"))
             plan = self._batch_plans[dtype] = decide_batch_search(
-                self.search, self._search(dtype), lambda: decide_search(
-                    "pruned", self.action_matrix, self.action_grid_tt,
-                    self.cores[: self.n_state], self._lookups, 0, dtype, self._prune_base),
-                self.rank, self.n_actions)
+                self.search, rep, calibrated, self.rank, self.n_actions)
         return plan
 
     def _predict(self, itemsize: int, beam: int) -> dict[str, float]:
